@@ -1,0 +1,31 @@
+//! # c2t
+//!
+//! The planning core of C2T-JA (Causal-Channel Transformer for Joint Allocation): a team
+//! of UAVs leaves one base to do tasks with prerequisites, each within its flight range,
+//! and must come home; the goal is to complete as many tasks as possible.
+//!
+//! The core is pure: it reads and writes strings, never files, clocks or the network,
+//! so that the command-line tool, the browser build and the tests share it unchanged.
+//! See `ARCHITECTURE.md` at the repository root for the map.
+
+pub mod causal;
+pub mod generator;
+pub mod instance;
+mod json;
+pub mod mdp;
+pub mod plan;
+pub mod policy;
+pub mod rng;
+pub mod solve;
+pub mod stats;
+pub mod validate;
+
+pub use generator::{generate, GeneratorConfig, Preset, Structure, PRESETS};
+pub use instance::{Instance, InstanceError, Task, Uav, BASE};
+pub use json::JsonError;
+pub use mdp::{replay, Env, EnvOptions, JointAction, Mask, MdpError};
+pub use plan::{Plan, PlanError, Trace};
+pub use policy::{rollout, GreedyPolicy, Policy, RandomPolicy, Rollout};
+pub use solve::{solve, SolverName};
+pub use stats::Summary;
+pub use validate::{validate, Metrics, Report, Violation};
