@@ -316,7 +316,14 @@ impl Instance {
 
     /// Sum of all task rewards.
     pub fn total_reward(&self) -> f64 {
-        self.tasks.iter().map(|t| t.reward).sum()
+        // A fold from +0.0: `Sum` for floats starts at -0.0, which would print as "-0.0".
+        self.tasks.iter().fold(0.0, |total, t| total + t.reward)
+    }
+
+    /// A 64-bit FNV-1a hash of the instance's JSON form: equal instances have equal
+    /// fingerprints on every platform, which lets tests compare builds cheaply.
+    pub fn fingerprint(&self) -> u64 {
+        self.to_json().bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| (hash ^ u64::from(byte)).wrapping_mul(0x100_0000_01b3))
     }
 
     /// A copy with another name.

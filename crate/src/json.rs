@@ -4,7 +4,7 @@ use serde::de::DeserializeOwned;
 
 /// A JSON document that could not be read, with where it went wrong.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("{}line {line}, column {column}: {message}", if path.is_empty() || path == "." { String::new() } else { format!("{path}: ") })]
+#[error("{}line {line}, column {column}: {message}", if path.is_empty() { String::new() } else { format!("{path}: ") })]
 pub struct JsonError {
     /// The field path to the problem, for instance `tasks[3].reward` (empty when the
     /// document is not valid JSON at all).
@@ -21,7 +21,12 @@ pub struct JsonError {
 pub(crate) fn parse_with_path<T: DeserializeOwned>(text: &str) -> Result<T, JsonError> {
     let mut deserializer = serde_json::Deserializer::from_str(text);
     let value = serde_path_to_error::deserialize(&mut deserializer).map_err(|e| {
-        let path = e.path().to_string();
+        // The crate writes "." for the document root and "?" where the syntax broke
+        // before any field was known; neither says more than the line and column do.
+        let path = match e.path().to_string() {
+            p if p == "." || p == "?" => String::new(),
+            p => p,
+        };
         let inner = e.into_inner();
         JsonError { path, line: inner.line(), column: inner.column(), message: strip_position(&inner) }
     })?;

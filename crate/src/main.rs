@@ -1,1 +1,354 @@
-fn main() {}
+//! `c2t`: the command-line facade over the core library. It parses arguments, reads and
+//! writes files, and keeps time; everything else happens in the library.
+
+use std::io::{Read, Write};
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use clap::{Args, Parser, Subcommand};
+
+use c2t::generator::DependencyStats;
+use c2t::rng::derive_seed;
+use c2t::{generate, solve, validate, EnvOptions, GeneratorConfig, Instance, Plan, Preset, SolverName, Structure, Summary};
+
+#[derive(Parser)]
+#[command(name = "c2t", version, about = "Precedence-aware multi-UAV task allocation (C2T-JA)")]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Generate instances with the scenario generator.
+    Generate(GenerateArgs),
+    /// List the named presets of the paper's settings.
+    Presets,
+    /// Solve an instance and write the plan (or the trace).
+    Solve(SolveArgs),
+    /// Check a plan (or trace) against an instance and print its metrics.
+    Validate(ValidateArgs),
+    /// Solve every instance in a folder and summarize the results.
+    Eval(EvalArgs),
+}
+
+#[derive(Args)]
+struct GenerateArgs {
+    /// A preset from `c2t presets`, for instance T100U4; other size flags override it.
+    #[arg(long)]
+    preset: Option<String>,
+    /// Dependency structure: mixed, long-chain, convergent or divergent.
+    #[arg(long)]
+    structure: Option<String>,
+    /// Number of tasks.
+    #[arg(long)]
+    tasks: Option<usize>,
+    /// Number of UAVs.
+    #[arg(long)]
+    uavs: Option<usize>,
+    /// Flight range of every UAV.
+    #[arg(long, allow_negative_numbers = true)]
+    range: Option<f64>,
+    /// Seed of the batch; instance i of a batch depends only on the seed and i.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Number of instances.
+    #[arg(long, default_value_t = 1)]
+    count: u64,
+    /// A folder to write `NAME.json` files into, or `-` for standard output (one instance).
+    #[arg(long, default_value = "-")]
+    out: String,
+}
+
+#[derive(Args)]
+struct SolverArgs {
+    /// The solver: greedy or random.
+    #[arg(long, default_value = "greedy")]
+    solver: String,
+    /// Seed of randomized solvers.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    /// Partial observability: tasks become known within this distance of the base or a UAV.
+    #[arg(long, allow_negative_numbers = true)]
+    perception_radius: Option<f64>,
+}
+
+#[derive(Args)]
+struct SolveArgs {
+    /// The instance file (`-` for standard input).
+    instance: String,
+    #[command(flatten)]
+    solver: SolverArgs,
+    /// Where to write the plan; `-` for standard output.
+    #[arg(long, default_value = "-")]
+    out: String,
+    /// Write a `c2t-trace/1` (the plan with every round's joint action and state) instead.
+    #[arg(long)]
+    trace: bool,
+}
+
+#[derive(Args)]
+struct ValidateArgs {
+    /// The instance file.
+    instance: String,
+    /// The plan file, or a trace file (`-` for standard input).
+    plan: String,
+    /// Print the report as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+#[derive(Args)]
+struct EvalArgs {
+    /// A folder of instance files (every `*.json` in it).
+    dir: PathBuf,
+    #[command(flatten)]
+    solver: SolverArgs,
+    /// Print the summary as JSON.
+    #[arg(long)]
+    json: bool,
+}
+
+/// An error for the user: printed on standard error, exit status 1.
+struct Failure(String);
+
+impl<E: std::fmt::Display> From<E> for Failure {
+    fn from(e: E) -> Self {
+        Failure(e.to_string())
+    }
+}
+
+type Outcome = Result<(), Failure>;
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Generate(args) => run_generate(args),
+        Command::Presets => run_presets(),
+        Command::Solve(args) => run_solve(args),
+        Command::Validate(args) => run_validate(args),
+        Command::Eval(args) => run_eval(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(Failure(message)) => {
+            eprintln!("error: {message}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn read_input(path: &str) -> Result<String, Failure> {
+    let mut text = String::new();
+    if path == "-" {
+        std::io::stdin().read_to_string(&mut text).map_err(|e| Failure(format!("standard input: {e}")))?;
+    } else {
+        text = std::fs::read_to_string(path).map_err(|e| Failure(format!("{path}: {e}")))?;
+    }
+    Ok(text)
+}
+
+fn read_instance(path: &str) -> Result<Instance, Failure> {
+    Instance::from_json(&read_input(path)?).map_err(|e| Failure(format!("{path}: {e}")))
+}
+
+/// Writes a file by way of a temporary file and a rename, so that an interrupted write
+/// never leaves a half-written file where a good one was.
+fn write_atomic(path: &Path, text: &str) -> Outcome {
+    let file_name = path.file_name().ok_or_else(|| Failure(format!("{}: not a file path", path.display())))?;
+    let temporary = path.with_file_name(format!(".{}.tmp", file_name.to_string_lossy()));
+    std::fs::write(&temporary, text).map_err(|e| Failure(format!("{}: {e}", temporary.display())))?;
+    std::fs::rename(&temporary, path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    Ok(())
+}
+
+fn write_output(out: &str, text: &str) -> Outcome {
+    if out == "-" {
+        std::io::stdout().write_all(text.as_bytes()).map_err(|e| Failure(format!("standard output: {e}")))?;
+        Ok(())
+    } else {
+        write_atomic(Path::new(out), text)
+    }
+}
+
+fn env_options(radius: Option<f64>) -> Result<EnvOptions, Failure> {
+    match radius {
+        None => Ok(EnvOptions::full_information()),
+        Some(r) => Ok(EnvOptions::with_perception_radius(r)?),
+    }
+}
+
+fn generator_config(args: &GenerateArgs) -> Result<GeneratorConfig, Failure> {
+    let mut config = match &args.preset {
+        Some(name) => Preset::find(name)?.config(),
+        None => {
+            let missing: Vec<&str> = [("--tasks", args.tasks.is_none()), ("--uavs", args.uavs.is_none())]
+                .iter()
+                .filter(|(_, absent)| *absent)
+                .map(|(flag, _)| *flag)
+                .collect();
+            if !missing.is_empty() {
+                return Err(Failure(format!("without --preset, give {}", missing.join(" and "))));
+            }
+            GeneratorConfig::new(Structure::Mixed, 0, 0, 1.8)
+        }
+    };
+    if let Some(s) = &args.structure {
+        config.structure = Structure::parse(s)?;
+    }
+    config.tasks = args.tasks.unwrap_or(config.tasks);
+    config.uavs = args.uavs.unwrap_or(config.uavs);
+    config.range = args.range.unwrap_or(config.range);
+    Ok(config)
+}
+
+fn run_generate(args: GenerateArgs) -> Outcome {
+    let config = generator_config(&args)?;
+    if args.count == 0 {
+        return Err(Failure("--count must be at least 1".into()));
+    }
+    if args.out == "-" && args.count > 1 {
+        return Err(Failure("more than one instance needs --out DIR".into()));
+    }
+    let mut stats = Vec::new();
+    let dir = Path::new(&args.out);
+    if args.out != "-" {
+        std::fs::create_dir_all(dir).map_err(|e| Failure(format!("{}: {e}", dir.display())))?;
+    }
+    for index in 0..args.count {
+        let instance = generate(&config, args.seed, index)?;
+        stats.push(DependencyStats::of(&instance));
+        if args.out == "-" {
+            write_output("-", &instance.to_json())?;
+        } else {
+            write_atomic(&dir.join(format!("{}.json", instance.name())), &instance.to_json())?;
+        }
+    }
+    let n = stats.len() as f64;
+    eprintln!(
+        "generated {} {} {} instance(s), range {}, seed {}: {:.1} dependencies on average, {:.0}% of tasks involved, longest path {} hops{}",
+        args.count,
+        config.size_label(),
+        config.structure,
+        config.range,
+        args.seed,
+        stats.iter().map(|s| s.dependencies as f64).sum::<f64>() / n,
+        100.0 * stats.iter().map(|s| s.involved_fraction).sum::<f64>() / n,
+        stats.iter().map(|s| s.longest_path).max().unwrap_or(0),
+        if args.out == "-" { String::new() } else { format!(", written to {}", dir.display()) },
+    );
+    Ok(())
+}
+
+fn run_presets() -> Outcome {
+    println!("{:<20} {:<12} {:>6} {:>5} {:>6}", "preset", "structure", "tasks", "uavs", "range");
+    for p in c2t::PRESETS {
+        println!("{:<20} {:<12} {:>6} {:>5} {:>6}", p.name, p.structure, p.tasks, p.uavs, p.range);
+    }
+    Ok(())
+}
+
+fn run_solve(args: SolveArgs) -> Outcome {
+    let instance = read_instance(&args.instance)?;
+    let solver = SolverName::parse(&args.solver.solver).map_err(Failure)?;
+    let options = env_options(args.solver.perception_radius)?;
+    let outcome = solve(&instance, options, solver, args.solver.seed)?;
+    let report = validate(&instance, &outcome.plan);
+    if !report.is_valid() {
+        // Never hand out a plan that breaks the rules; this would be a bug in a solver.
+        return Err(Failure(format!("solver {solver} produced an invalid plan: {}", report.violations[0])));
+    }
+    let text = if args.trace { outcome.trace.to_json() } else { outcome.plan.to_json() };
+    write_output(&args.out, &text)?;
+    let m = &report.metrics;
+    eprintln!("{}: {solver}: ATCR {:.2}% ({} of {} tasks), {} rounds", args.instance, m.atcr, m.tasks_done, m.tasks, m.rounds);
+    Ok(())
+}
+
+fn run_validate(args: ValidateArgs) -> Outcome {
+    let instance = read_instance(&args.instance)?;
+    let plan = Plan::from_plan_or_trace_json(&read_input(&args.plan)?).map_err(|e| Failure(format!("{}: {e}", args.plan)))?;
+    let report = validate(&instance, &plan);
+    if args.json {
+        println!("{}", serde_json::to_string_pretty(&report)?);
+    } else {
+        let m = &report.metrics;
+        if !plan.instance.is_empty() && plan.instance != instance.name() {
+            eprintln!("warning: the plan is for instance {:?}, the instance is {:?}", plan.instance, instance.name());
+        }
+        println!("ATCR {:.2}%: {} of {} tasks, reward {}, {} rounds", m.atcr, m.tasks_done, m.tasks, m.reward, m.rounds);
+        for (u, (d, r)) in m.distance.iter().zip(&m.remaining).enumerate() {
+            println!("  UAV {u}: {} tasks, distance {d:.4}, remaining {r:.4}", plan.routes[u].len());
+        }
+    }
+    if report.is_valid() {
+        if !args.json {
+            println!("valid");
+        }
+        Ok(())
+    } else {
+        for violation in &report.violations {
+            eprintln!("violation: {violation}");
+        }
+        Err(Failure(format!("the plan breaks {} rule(s)", report.violations.len())))
+    }
+}
+
+/// Every `*.json` file directly in `dir`, sorted by name.
+fn instance_files(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
+    let entries = std::fs::read_dir(dir).map_err(|e| Failure(format!("{}: {e}", dir.display())))?;
+    let mut files = Vec::new();
+    for entry in entries {
+        let path = entry.map_err(|e| Failure(format!("{}: {e}", dir.display())))?.path();
+        if path.extension().is_some_and(|x| x == "json") && path.is_file() {
+            files.push(path);
+        }
+    }
+    files.sort();
+    if files.is_empty() {
+        return Err(Failure(format!("{}: no *.json instance files", dir.display())));
+    }
+    Ok(files)
+}
+
+fn run_eval(args: EvalArgs) -> Outcome {
+    let solver = SolverName::parse(&args.solver.solver).map_err(Failure)?;
+    let options = env_options(args.solver.perception_radius)?;
+    let files = instance_files(&args.dir)?;
+    let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
+    for (i, file) in files.iter().enumerate() {
+        let instance = read_instance(&file.to_string_lossy())?;
+        let start = Instant::now();
+        let outcome = solve(&instance, options, solver, derive_seed(args.solver.seed, i as u64))?;
+        seconds.push(start.elapsed().as_secs_f64());
+        let report = validate(&instance, &outcome.plan);
+        if !report.is_valid() {
+            return Err(Failure(format!("{}: solver {solver} produced an invalid plan: {}", file.display(), report.violations[0])));
+        }
+        atcr.push(report.metrics.atcr);
+    }
+    let atcr = Summary::of(&atcr);
+    let time = Summary::of(&seconds);
+    if args.json {
+        let summary = serde_json::json!({
+            "solver": solver.name(),
+            "instances": files.len(),
+            "dir": args.dir.display().to_string(),
+            "perception_radius": args.solver.perception_radius,
+            "atcr": atcr,
+            "seconds_per_instance": time,
+        });
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else {
+        println!(
+            "{solver} on {} instances from {}: ATCR {:.3} ± {:.3} % (95% CI), {:.6} s per instance; every plan valid",
+            files.len(),
+            args.dir.display(),
+            atcr.mean,
+            atcr.ci95,
+            time.mean
+        );
+    }
+    Ok(())
+}

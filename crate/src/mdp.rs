@@ -333,7 +333,9 @@ impl<'a> Env<'a> {
 
     /// The reward collected so far.
     pub fn reward(&self) -> f64 {
-        (1..self.instance.num_nodes()).filter(|&j| self.is_completed(j)).map(|j| self.instance.reward(j)).sum()
+        (1..self.instance.num_nodes())
+            .filter(|&j| self.is_completed(j))
+            .fold(0.0, |total, j| total + self.instance.reward(j))
     }
 
     /// Why UAV `u` may not go to node `j` now, or `None` if it may.

@@ -112,7 +112,7 @@ pub fn validate(instance: &Instance, plan: &Plan) -> Report {
             }
         }
     }
-    let reward: f64 = (1..=m).filter(|&t| visit[t].is_some()).map(|t| instance.tasks()[t - 1].reward).sum();
+    let reward = (1..=m).filter(|&t| visit[t].is_some()).fold(0.0, |total, t| total + instance.tasks()[t - 1].reward);
     let total = instance.total_reward();
     let metrics = Metrics {
         atcr: if total > 0.0 { 100.0 * reward / total } else { 0.0 },

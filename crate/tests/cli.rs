@@ -1,0 +1,129 @@
+//! The `c2t` binary as scripts use it: commands, flags, outputs and exit statuses.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn c2t(args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_c2t")).args(args).output().expect("the c2t binary runs")
+}
+
+fn stdout(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stdout).into_owned()
+}
+
+fn stderr(output: &Output) -> String {
+    String::from_utf8_lossy(&output.stderr).into_owned()
+}
+
+/// A fresh scratch folder for one test.
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("c2t-cli-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn path(p: &Path) -> &str {
+    p.to_str().unwrap()
+}
+
+#[test]
+fn generate_solve_validate_round_trip() {
+    let dir = scratch("round-trip");
+    let instances = dir.join("instances");
+    let out = c2t(&["generate", "--preset", "T50U3", "--seed", "9", "--count", "3", "--out", path(&instances)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("generated 3 T50U3 mixed instance(s)"), "{}", stderr(&out));
+    let instance = instances.join("T50U3-mixed-9-1.json");
+    assert!(instance.is_file());
+    for solver in ["greedy", "random"] {
+        let plan = dir.join(format!("{solver}.json"));
+        let out = c2t(&["solve", path(&instance), "--solver", solver, "--out", path(&plan)]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        let out = c2t(&["validate", path(&instance), path(&plan)]);
+        assert!(out.status.success(), "{}", stderr(&out));
+        assert!(stdout(&out).contains("valid"), "{}", stdout(&out));
+    }
+    // A trace validates too, and carries the plan.
+    let trace = dir.join("trace.json");
+    let out = c2t(&["solve", path(&instance), "--trace", "--perception-radius", "0.3", "--out", path(&trace)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(std::fs::read_to_string(&trace).unwrap().contains("\"format\": \"c2t-trace/1\""));
+    assert!(c2t(&["validate", path(&instance), path(&trace)]).status.success());
+    // Eval over the folder reports a mean with its interval.
+    let out = c2t(&["eval", path(&instances), "--solver", "greedy"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stdout(&out).contains("greedy on 3 instances"), "{}", stdout(&out));
+    let out = c2t(&["eval", path(&instances), "--json"]);
+    let summary: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(summary["instances"], 3);
+    assert!(summary["atcr"]["mean"].as_f64().unwrap() > 0.0);
+}
+
+#[test]
+fn solve_writes_to_standard_output_by_default() {
+    let dir = scratch("stdout");
+    let instance = dir.join("i.json");
+    let out = c2t(&["generate", "--structure", "divergent", "--tasks", "12", "--uavs", "2", "--range", "2.5"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    std::fs::write(&instance, &out.stdout).unwrap();
+    let out = c2t(&["solve", path(&instance)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let plan = c2t::Plan::from_json(&stdout(&out)).unwrap();
+    assert_eq!(plan.routes.len(), 2);
+    assert_eq!(plan.instance, "T12U2-divergent-0-0");
+}
+
+#[test]
+fn errors_go_to_stderr_with_a_failing_status() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
+    let bad = fixtures.join("instances/invalid/cycle.json");
+    let out = c2t(&["solve", path(&bad)]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("cycle.json: dependencies: cycle task 1 -> task 2 -> task 3 -> task 1"), "{}", stderr(&out));
+    assert!(stdout(&out).is_empty());
+
+    let instance = fixtures.join("instances/valid/format-example.json");
+    let plan = fixtures.join("plans/precedence.json");
+    let out = c2t(&["validate", path(&instance), path(&plan)]);
+    assert_eq!(out.status.code(), Some(1));
+    assert!(stderr(&out).contains("violation: task 5 (round 1) needs task 1 first"), "{}", stderr(&out));
+
+    let out = c2t(&["solve", path(&instance), "--solver", "oracle"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("unknown solver \"oracle\""), "{}", stderr(&out));
+
+    let out = c2t(&["solve", path(&instance), "--perception-radius", "-1"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("perception radius -1 must be finite and positive"), "{}", stderr(&out));
+
+    let out = c2t(&["generate", "--preset", "T999U1"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("unknown preset \"T999U1\""), "{}", stderr(&out));
+
+    let out = c2t(&["generate", "--tasks", "5"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("without --preset, give --uavs"), "{}", stderr(&out));
+
+    let out = c2t(&["generate", "--preset", "T20U2", "--count", "2"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("more than one instance needs --out DIR"));
+
+    let out = c2t(&["solve", "/nonexistent/instance.json"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("/nonexistent/instance.json"), "{}", stderr(&out));
+
+    let empty = scratch("empty");
+    let out = c2t(&["eval", path(&empty)]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("no *.json instance files"), "{}", stderr(&out));
+}
+
+#[test]
+fn presets_are_listed() {
+    let out = c2t(&["presets"]);
+    assert!(out.status.success());
+    for name in ["T80U4", "T200U6", "T120U4-long-chain", "T120U4-convergent"] {
+        assert!(stdout(&out).contains(name), "{name}");
+    }
+}
