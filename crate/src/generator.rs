@@ -15,6 +15,8 @@
 //! further out than its prerequisite, in the same sector or a neighbouring one (sectors
 //! wrap around). Because every dependency points one ring outwards, the graph is always
 //! a DAG and its longest path has at most `rings - 1` hops (3 with the default 4 rings).
+//! Adjacent regions are wide in the outer rings, so a pattern picks its partners at random
+//! among the nearest candidates (twice as many as it needs), which keeps dependencies local.
 //! Tasks are visited ring by ring, inner first (in random order within a ring); a task
 //! becomes an *anchor* with probability [`GeneratorConfig::anchor_probability`], and the
 //! structure decides what grows from an anchor:
@@ -375,9 +377,23 @@ impl<'a> Regions<'a> {
     }
 }
 
-/// Picks up to `count` distinct elements of `candidates` that satisfy `keep`, at random.
-fn pick(rng: &mut Rng, mut candidates: Vec<usize>, count: usize, keep: impl Fn(usize) -> bool) -> Vec<usize> {
+/// Picks up to `count` distinct tasks among `candidates` that satisfy `keep`, at random
+/// among the `2 * count` nearest to `from`, so that dependencies stay local within the
+/// (wide) adjacent regions.
+fn pick(
+    rng: &mut Rng,
+    placed: &[Placed],
+    from: usize,
+    mut candidates: Vec<usize>,
+    count: usize,
+    keep: impl Fn(usize) -> bool,
+) -> Vec<usize> {
     candidates.retain(|&c| keep(c));
+    let origin = placed[from].pos;
+    candidates.sort_by(|&a, &b| {
+        origin.distance_squared(placed[a].pos).total_cmp(&origin.distance_squared(placed[b].pos)).then(a.cmp(&b))
+    });
+    candidates.truncate(2 * count);
     rng.shuffle(&mut candidates);
     candidates.truncate(count);
     candidates
@@ -396,7 +412,7 @@ fn build_dependencies(config: &GeneratorConfig, placed: &[Placed], rng: &mut Rng
                 }
                 let mut current = anchor;
                 loop {
-                    let next = pick(rng, regions.outward(current), 1, |c| graph.untouched(c));
+                    let next = pick(rng, placed, current, regions.outward(current), 1, |c| graph.untouched(c));
                     let Some(&next) = next.first() else { break };
                     graph.link(current, next);
                     current = next;
@@ -409,7 +425,7 @@ fn build_dependencies(config: &GeneratorConfig, placed: &[Placed], rng: &mut Rng
                     continue;
                 }
                 let fan = rng.between(2, config.max_fan);
-                for dependent in pick(rng, regions.outward(anchor), fan, |c| graph.untouched(c)) {
+                for dependent in pick(rng, placed, anchor, regions.outward(anchor), fan, |c| graph.untouched(c)) {
                     graph.link(anchor, dependent);
                 }
             }
@@ -422,7 +438,7 @@ fn build_dependencies(config: &GeneratorConfig, placed: &[Placed], rng: &mut Rng
                     continue;
                 }
                 let fan = rng.between(2, config.max_fan);
-                for prerequisite in pick(rng, regions.inward(anchor), fan, |c| graph.untouched(c)) {
+                for prerequisite in pick(rng, placed, anchor, regions.inward(anchor), fan, |c| graph.untouched(c)) {
                     graph.link(prerequisite, anchor);
                 }
             }
@@ -434,24 +450,24 @@ fn build_dependencies(config: &GeneratorConfig, placed: &[Placed], rng: &mut Rng
                 }
                 match rng.below(3) {
                     0 => {
-                        for dependent in pick(rng, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0) {
+                        for dependent in pick(rng, placed, anchor, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0) {
                             graph.link(anchor, dependent);
                         }
                     }
                     1 => {
                         let fan = rng.between(2, config.max_fan);
-                        for dependent in pick(rng, regions.outward(anchor), fan, |c| graph.in_degree[c] == 0) {
+                        for dependent in pick(rng, placed, anchor, regions.outward(anchor), fan, |c| graph.in_degree[c] == 0) {
                             graph.link(anchor, dependent);
                         }
                     }
                     _ => {
-                        let Some(&dependent) = pick(rng, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0).first()
+                        let Some(&dependent) = pick(rng, placed, anchor, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0).first()
                         else {
                             continue;
                         };
                         let others = rng.between(1, config.max_fan - 1);
                         let mut prerequisites = vec![anchor];
-                        prerequisites.extend(pick(rng, regions.inward(dependent), others, |c| {
+                        prerequisites.extend(pick(rng, placed, dependent, regions.inward(dependent), others, |c| {
                             c != anchor && graph.out_degree[c] == 0
                         }));
                         for prerequisite in prerequisites {

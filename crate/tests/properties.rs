@@ -183,4 +183,4 @@ fn generated_instances_are_pinned() {
     );
 }
 
-const PINNED_T20U2_126_0: &str = "f2e52f5e2170981c";
+const PINNED_T20U2_126_0: &str = "07e311de182187c6";
