@@ -36,6 +36,18 @@ impl BitMatrix {
         d
     }
 
+    /// The dependency matrix restricted to the nodes marked visible: dependencies that
+    /// touch a hidden node are left out.
+    pub fn dependency_among(instance: &Instance, visible: &[bool]) -> Self {
+        let mut d = Self::zeros(instance.num_nodes());
+        for &(i, j) in instance.dependencies() {
+            if visible[i] && visible[j] {
+                d.set(i, j);
+            }
+        }
+        d
+    }
+
     /// Number of rows (and columns).
     pub fn size(&self) -> usize {
         self.size

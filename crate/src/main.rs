@@ -10,7 +10,11 @@ use clap::{Args, Parser, Subcommand};
 
 use c2t::generator::DependencyStats;
 use c2t::rng::derive_seed;
-use c2t::{generate, solve, validate, EnvOptions, GeneratorConfig, Instance, Plan, Preset, SolverName, Structure, Summary};
+use c2t::model::decode::InferenceOptions;
+use c2t::{
+    generate, solve, validate, EnvOptions, GeneratorConfig, Instance, LoadedModel, Plan, Preset, Solver, SolverName,
+    Structure, Summary,
+};
 
 #[derive(Parser)]
 #[command(name = "c2t", version, about = "Precedence-aware multi-UAV task allocation (C2T-JA)")]
@@ -63,9 +67,18 @@ struct GenerateArgs {
 
 #[derive(Args)]
 struct SolverArgs {
-    /// The solver: greedy or random.
+    /// The solver: greedy, random or model.
     #[arg(long, default_value = "greedy")]
     solver: String,
+    /// The model file for `--solver model` (a `.c2t` file).
+    #[arg(long)]
+    model: Option<PathBuf>,
+    /// With `--solver model`: also sample this many episodes and keep the best plan.
+    #[arg(long, default_value_t = 0)]
+    samples: usize,
+    /// With `--solver model`: decode all 8 symmetries of the square and keep the best plan.
+    #[arg(long)]
+    symmetries: bool,
     /// Seed of randomized solvers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -179,6 +192,36 @@ fn env_options(radius: Option<f64>) -> Result<EnvOptions, Failure> {
     }
 }
 
+/// Loads a model file onto the CPU backend.
+fn load_model(path: &Path) -> Result<LoadedModel, Failure> {
+    let bytes = std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    let device = burn::prelude::Device::flex();
+    let (header, network) =
+        c2t::model::store::from_bytes(&bytes, &device).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+    Ok(LoadedModel { header, network, device })
+}
+
+/// Builds the solver the flags name; `seed` feeds the randomized ones.
+fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Result<Solver, Failure> {
+    let name = SolverName::parse(&args.solver).map_err(Failure)?;
+    if name != SolverName::Model && (args.model.is_some() || args.samples > 0 || args.symmetries) {
+        return Err(Failure("--model, --samples and --symmetries go with --solver model".into()));
+    }
+    Ok(match name {
+        SolverName::Greedy => Solver::Greedy,
+        SolverName::Random => Solver::Random(seed),
+        SolverName::Model => {
+            let model = model.ok_or_else(|| Failure("--solver model needs --model FILE".into()))?;
+            let options = InferenceOptions { samples: args.samples, symmetries: args.symmetries };
+            Solver::Model(Box::new(model.clone()), options)
+        }
+    })
+}
+
+fn model_for(args: &SolverArgs) -> Result<Option<LoadedModel>, Failure> {
+    args.model.as_deref().map(load_model).transpose()
+}
+
 fn generator_config(args: &GenerateArgs) -> Result<GeneratorConfig, Failure> {
     let mut config = match &args.preset {
         Some(name) => Preset::find(name)?.config(),
@@ -251,18 +294,20 @@ fn run_presets() -> Outcome {
 
 fn run_solve(args: SolveArgs) -> Outcome {
     let instance = read_instance(&args.instance)?;
-    let solver = SolverName::parse(&args.solver.solver).map_err(Failure)?;
+    let model = model_for(&args.solver)?;
+    let solver = build_solver(&args.solver, args.solver.seed, model.as_ref())?;
+    let solver_name = solver.name();
     let options = env_options(args.solver.perception_radius)?;
-    let outcome = solve(&instance, options, solver, args.solver.seed)?;
+    let outcome = solve(&instance, options, &solver)?;
     let report = validate(&instance, &outcome.plan);
     if !report.is_valid() {
         // Never hand out a plan that breaks the rules; this would be a bug in a solver.
-        return Err(Failure(format!("solver {solver} produced an invalid plan: {}", report.violations[0])));
+        return Err(Failure(format!("solver {solver_name} produced an invalid plan: {}", report.violations[0])));
     }
     let text = if args.trace { outcome.trace.to_json() } else { outcome.plan.to_json() };
     write_output(&args.out, &text)?;
     let m = &report.metrics;
-    eprintln!("{}: {solver}: ATCR {:.2}% ({} of {} tasks), {} rounds", args.instance, m.atcr, m.tasks_done, m.tasks, m.rounds);
+    eprintln!("{}: {solver_name}: ATCR {:.2}% ({} of {} tasks), {} rounds", args.instance, m.atcr, m.tasks_done, m.tasks, m.rounds);
     Ok(())
 }
 
@@ -313,18 +358,20 @@ fn instance_files(dir: &Path) -> Result<Vec<PathBuf>, Failure> {
 }
 
 fn run_eval(args: EvalArgs) -> Outcome {
-    let solver = SolverName::parse(&args.solver.solver).map_err(Failure)?;
+    let model = model_for(&args.solver)?;
+    let solver_name = build_solver(&args.solver, 0, model.as_ref())?.name();
     let options = env_options(args.solver.perception_radius)?;
     let files = instance_files(&args.dir)?;
     let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
     for (i, file) in files.iter().enumerate() {
         let instance = read_instance(&file.to_string_lossy())?;
+        let solver = build_solver(&args.solver, derive_seed(args.solver.seed, i as u64), model.as_ref())?;
         let start = Instant::now();
-        let outcome = solve(&instance, options, solver, derive_seed(args.solver.seed, i as u64))?;
+        let outcome = solve(&instance, options, &solver)?;
         seconds.push(start.elapsed().as_secs_f64());
         let report = validate(&instance, &outcome.plan);
         if !report.is_valid() {
-            return Err(Failure(format!("{}: solver {solver} produced an invalid plan: {}", file.display(), report.violations[0])));
+            return Err(Failure(format!("{}: solver {solver_name} produced an invalid plan: {}", file.display(), report.violations[0])));
         }
         atcr.push(report.metrics.atcr);
     }
@@ -332,7 +379,7 @@ fn run_eval(args: EvalArgs) -> Outcome {
     let time = Summary::of(&seconds);
     if args.json {
         let summary = serde_json::json!({
-            "solver": solver.name(),
+            "solver": solver_name.name(),
             "instances": files.len(),
             "dir": args.dir.display().to_string(),
             "perception_radius": args.solver.perception_radius,
@@ -342,7 +389,7 @@ fn run_eval(args: EvalArgs) -> Outcome {
         println!("{}", serde_json::to_string_pretty(&summary)?);
     } else {
         println!(
-            "{solver} on {} instances from {}: ATCR {:.3} ± {:.3} % (95% CI), {:.6} s per instance; every plan valid",
+            "{solver_name} on {} instances from {}: ATCR {:.3} ± {:.3} % (95% CI), {:.6} s per instance; every plan valid",
             files.len(),
             args.dir.display(),
             atcr.mean,

@@ -1,7 +1,12 @@
 //! The solvers offered by name, behind one entry point for the CLI and the browser.
 
+use burn::prelude::Device;
+
 use crate::instance::Instance;
 use crate::mdp::{EnvOptions, MdpError};
+use crate::model::decode::{plan as model_plan, DecodeError, InferenceOptions};
+use crate::model::store::ModelHeader;
+use crate::model::PolicyNetwork;
 use crate::policy::{rollout, GreedyPolicy, RandomPolicy, Rollout};
 
 /// A solver the command line and the web app can name.
@@ -11,15 +16,18 @@ pub enum SolverName {
     Greedy,
     /// [`RandomPolicy`]: a uniformly random feasible choice, seeded.
     Random,
+    /// A trained policy network, loaded from a model file.
+    Model,
 }
 
 impl SolverName {
-    pub const ALL: [SolverName; 2] = [SolverName::Greedy, SolverName::Random];
+    pub const ALL: [SolverName; 3] = [SolverName::Greedy, SolverName::Random, SolverName::Model];
 
     pub fn name(self) -> &'static str {
         match self {
             SolverName::Greedy => "greedy",
             SolverName::Random => "random",
+            SolverName::Model => "model",
         }
     }
 
@@ -38,10 +46,52 @@ impl std::fmt::Display for SolverName {
     }
 }
 
-/// Solves an instance with the named solver. `seed` drives the randomized solvers.
-pub fn solve(instance: &Instance, options: EnvOptions, solver: SolverName, seed: u64) -> Result<Rollout, MdpError> {
-    match solver {
-        SolverName::Greedy => rollout(instance, options, &mut GreedyPolicy),
-        SolverName::Random => rollout(instance, options, &mut RandomPolicy::new(seed)),
+/// A policy network ready to plan: its header (configuration and metadata), its weights
+/// and the device they live on.
+#[derive(Debug, Clone)]
+pub struct LoadedModel {
+    pub header: ModelHeader,
+    pub network: PolicyNetwork,
+    pub device: Device,
+}
+
+/// A solver with everything it needs.
+#[derive(Debug, Clone)]
+pub enum Solver {
+    Greedy,
+    /// The random policy with its seed.
+    Random(u64),
+    /// A network with its inference options.
+    Model(Box<LoadedModel>, InferenceOptions),
+}
+
+impl Solver {
+    /// The solver's name.
+    pub fn name(&self) -> SolverName {
+        match self {
+            Solver::Greedy => SolverName::Greedy,
+            Solver::Random(_) => SolverName::Random,
+            Solver::Model(..) => SolverName::Model,
+        }
     }
+}
+
+/// Why a solver failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SolveError {
+    #[error(transparent)]
+    Mdp(#[from] MdpError),
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+}
+
+/// Solves an instance.
+pub fn solve(instance: &Instance, options: EnvOptions, solver: &Solver) -> Result<Rollout, SolveError> {
+    Ok(match solver {
+        Solver::Greedy => rollout(instance, options, &mut GreedyPolicy)?,
+        Solver::Random(seed) => rollout(instance, options, &mut RandomPolicy::new(*seed))?,
+        Solver::Model(model, inference) => {
+            model_plan(&model.network, &model.header.config, instance, options, *inference, &model.device)?
+        }
+    })
 }

@@ -4,7 +4,7 @@
 
 use std::cell::RefCell;
 
-use c2t::{generate, solve, EnvOptions, GeneratorConfig, SolverName, Structure};
+use c2t::{generate, solve, EnvOptions, GeneratorConfig, Solver, Structure};
 
 thread_local! {
     static OUTPUT: RefCell<Vec<u8>> = const { RefCell::new(Vec::new()) };
@@ -35,7 +35,7 @@ fn run(structure: u32, tasks: u32, uavs: u32, range: f64, seed: u64, plan: bool)
     if !plan {
         return instance.to_json();
     }
-    match solve(&instance, EnvOptions::default(), SolverName::Greedy, 0) {
+    match solve(&instance, EnvOptions::default(), &Solver::Greedy) {
         Ok(outcome) => outcome.plan.to_json(),
         Err(e) => format!("error: {e}"),
     }

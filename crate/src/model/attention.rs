@@ -1,0 +1,116 @@
+//! Multi-head attention whose keys and values can be projected once and reused.
+//!
+//! burn's own `MultiHeadAttention` projects keys and values on every call. The decoder
+//! attends to the same node embeddings in every round of an episode, so projecting them
+//! once per episode saves two `d x d` products per node and round; this module is the
+//! same computation split into [`Attention::keys_values`] and [`Attention::attend`].
+
+use burn::nn::{Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
+
+/// Configuration of [`Attention`].
+#[derive(Config, Debug)]
+pub struct AttentionConfig {
+    /// Width of queries, keys, values and output.
+    pub d_model: usize,
+    /// Number of heads; must divide `d_model`.
+    pub n_heads: usize,
+}
+
+impl AttentionConfig {
+    /// Builds the module with freshly initialized weights.
+    pub fn init(&self, device: &Device) -> Attention {
+        let linear = || LinearConfig::new(self.d_model, self.d_model).init(device);
+        Attention {
+            query: linear(),
+            key: linear(),
+            value: linear(),
+            output: linear(),
+            n_heads: self.n_heads,
+            d_head: self.d_model / self.n_heads,
+        }
+    }
+}
+
+/// Scaled dot-product attention with `n_heads` heads (Vaswani et al.).
+#[derive(Module, Debug)]
+pub struct Attention {
+    query: Linear,
+    key: Linear,
+    value: Linear,
+    output: Linear,
+    n_heads: usize,
+    d_head: usize,
+}
+
+/// Keys and values projected from a source sequence, split into heads.
+#[derive(Debug, Clone)]
+pub struct KeyValues {
+    /// `[batch, heads, source, d_head]`
+    keys: Tensor<4>,
+    /// `[batch, heads, source, d_head]`
+    values: Tensor<4>,
+}
+
+/// What one attention call returns.
+#[derive(Debug, Clone)]
+pub struct AttentionOutput {
+    /// `[batch, target, d_model]`
+    pub context: Tensor<3>,
+    /// Attention weights, `[batch, heads, target, source]`.
+    pub weights: Tensor<4>,
+}
+
+/// The score given to masked pairs before the softmax: far below any real score, yet
+/// finite, so that a fully masked row cannot produce NaN.
+pub(crate) const MASKED: f32 = -1.0e9;
+
+impl Attention {
+    fn split_heads(&self, x: Tensor<3>) -> Tensor<4> {
+        let [batch, length, _] = x.dims();
+        x.reshape([batch, length, self.n_heads, self.d_head]).swap_dims(1, 2)
+    }
+
+    /// Projects a source sequence into keys and values.
+    ///
+    /// # Shapes
+    /// - source: `[batch, source, d_model]`
+    pub fn keys_values(&self, source: Tensor<3>) -> KeyValues {
+        KeyValues {
+            keys: self.split_heads(self.key.forward(source.clone())),
+            values: self.split_heads(self.value.forward(source)),
+        }
+    }
+
+    /// Attends from `target` to projected keys and values.
+    ///
+    /// # Shapes
+    /// - target: `[batch, target, d_model]`
+    /// - masked: `[batch, source]`, true where a source position must be ignored
+    /// - output: see [`AttentionOutput`]
+    pub fn attend(&self, target: Tensor<3>, source: &KeyValues, masked: Option<Tensor<2, Bool>>) -> AttentionOutput {
+        let [batch, length, d_model] = target.dims();
+        let query = self.split_heads(self.query.forward(target));
+        let mut scores = query.matmul(source.keys.clone().swap_dims(2, 3)).div_scalar((self.d_head as f32).sqrt());
+        if let Some(masked) = masked {
+            let [_, heads, _, sources] = scores.dims();
+            let masked = masked.reshape([batch, 1, 1, sources]).repeat_dim(1, heads).repeat_dim(2, length);
+            scores = scores.mask_fill(masked, MASKED);
+        }
+        let weights = softmax(scores, 3);
+        let context = weights.clone().matmul(source.values.clone()).swap_dims(1, 2).reshape([batch, length, d_model]);
+        AttentionOutput { context: self.output.forward(context), weights }
+    }
+
+    /// Self- or cross-attention in one call.
+    ///
+    /// # Shapes
+    /// - target: `[batch, target, d_model]`
+    /// - source: `[batch, source, d_model]`
+    /// - masked: `[batch, source]`
+    pub fn forward(&self, target: Tensor<3>, source: Tensor<3>, masked: Option<Tensor<2, Bool>>) -> AttentionOutput {
+        let kv = self.keys_values(source);
+        self.attend(target, &kv, masked)
+    }
+}

@@ -1,0 +1,365 @@
+//! Joint allocation with the network (section IV.B.c), round by round.
+//!
+//! The environment is the core's f64 MDP, one [`Env`] per instance of the batch: its masks
+//! go to the device once per round, the network scores every (UAV, node) pair, the whole
+//! joint action is picked on the device pair by pair (masking the chosen UAV, and the
+//! chosen task unless it is the base), and the chosen pairs come back once per round to be
+//! applied by the MDP. So the tensors never decide feasibility in f32: every plan is the
+//! core's and passes the validator by construction, and a batch leaves the device once
+//! per round.
+
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, softmax};
+use burn::tensor::Distribution;
+use glam::DVec2;
+use serde::Serialize;
+
+use super::attention::MASKED;
+use super::decoder::EncodedNodes;
+use super::encoder::LayerInspection;
+use super::features::{node_inputs, round_data};
+use super::{PolicyConfig, PolicyNetwork};
+use crate::instance::{Instance, Task};
+use crate::mdp::{Env, EnvOptions, MdpError};
+use crate::policy::Rollout;
+use crate::validate::validate;
+
+/// How each pair of the joint action is picked from the masked distribution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Selection {
+    /// The most probable pair.
+    Greedy,
+    /// A pair drawn from the distribution (Gumbel-max on the device, seeded through the
+    /// device's generator).
+    Sample,
+}
+
+/// Why decoding failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DecodeError {
+    #[error(transparent)]
+    Mdp(#[from] MdpError),
+    #[error("nothing to decode: the batch is empty")]
+    EmptyBatch,
+    #[error("reading the chosen pairs back from the device failed: {0}")]
+    Read(String),
+}
+
+/// The outcome of decoding a batch.
+#[derive(Debug, Clone)]
+pub struct Decoded {
+    /// One episode per instance, in batch order.
+    pub rollouts: Vec<Rollout>,
+    /// The log-probability of each episode's whole sequence of picks, `[batch]` (tracked by
+    /// autodiff on an autodiff device).
+    pub log_probs: Tensor<1>,
+    /// What the network did on the batch's first instance, when asked for.
+    pub inspection: Option<Inspection>,
+}
+
+/// The inspection of one decoded instance: what a user looks at to see why the model did
+/// what it did.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct Inspection {
+    /// Names of the CGA channels, in order (`succ-1`, `pred-1`, ...).
+    pub channels: Vec<String>,
+    /// One entry per encoder layer (of the last encoding, under partial observability).
+    pub layers: Vec<LayerView>,
+    /// One entry per round.
+    pub rounds: Vec<RoundView>,
+}
+
+/// One encoder layer's inspection.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct LayerView {
+    /// `softmax(alpha)`, one weight per channel (empty without CGA).
+    pub channel_weights: Vec<f32>,
+    /// `softmax(beta)` as `[mha, cga]` (empty without CGA).
+    pub mix: Vec<f32>,
+    /// `message_norms[c][j]`: the norm of channel `c`'s message at node `j`.
+    pub message_norms: Vec<Vec<f32>>,
+    /// `attention[h][i][j]`: how much node `i` attends to node `j` in head `h`.
+    pub attention: Vec<Vec<Vec<f32>>>,
+}
+
+/// One round's inspection.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct RoundView {
+    /// `history_attention[u][j]`: UAV `u`'s PHA weight on node `j` of its history (empty
+    /// without PHA).
+    pub history_attention: Vec<Vec<f32>>,
+    /// The pairs of the joint action, in the order they were picked.
+    pub picks: Vec<PickView>,
+}
+
+/// One pick of a joint action.
+#[derive(Debug, Clone, Serialize, PartialEq)]
+pub struct PickView {
+    pub uav: usize,
+    pub node: usize,
+    /// `probabilities[u][j]`: the probability the policy gave the pair `(u, j)`.
+    pub probabilities: Vec<Vec<f32>>,
+}
+
+/// Decodes a batch of instances with the network.
+pub fn decode(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    env_options: EnvOptions,
+    selection: Selection,
+    inspect: bool,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
+    if instances.is_empty() {
+        return Err(DecodeError::EmptyBatch);
+    }
+    let batch = instances.len();
+    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+    let uavs = instances.iter().map(|i| i.num_uavs()).max().unwrap_or(1);
+    let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, env_options)).collect();
+    let partial = env_options.perception_radius.is_some();
+    let hops = config.channel_hops();
+
+    let encode = |envs: &[Env<'_>]| {
+        let visible: Option<Vec<Vec<bool>>> = partial.then(|| envs.iter().map(|e| e.state().known.clone()).collect());
+        network.encode(&node_inputs(instances, visible.as_deref(), hops, nodes, device))
+    };
+    let (mut encoded, mut layers) = encode(&envs);
+    let mut known_count: usize = envs.iter().map(known_tasks).sum();
+    let mut log_probs = Tensor::<1>::zeros([batch], device);
+    let mut rounds = Vec::new();
+    let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
+
+    while !envs.iter().all(Env::is_done) {
+        if envs[0].state().round > limit {
+            return Err(MdpError::Runaway(limit).into());
+        }
+        // Under partial observability the policy sees only known tasks: encode again
+        // whenever the team has learnt of new ones.
+        let known_now: usize = envs.iter().map(known_tasks).sum();
+        if partial && known_now != known_count {
+            (encoded, layers) = encode(&envs);
+            known_count = known_now;
+        }
+        let data = round_data(&envs, uavs, nodes);
+        let inputs = data.to_tensors(batch, uavs, nodes, device);
+        let feasible = inputs.feasible.clone();
+        let outputs = network.round(&encoded, inputs);
+        let picked = allocate(outputs.logits, feasible, selection, inspect);
+        log_probs = log_probs.add(picked.log_prob);
+        let choices = picked.choices.try_into_vec_as::<i64>().map_err(|e| DecodeError::Read(format!("{e:?}")))?;
+        if inspect {
+            rounds.push(round_view(&envs[0], &choices[..uavs], outputs.history_attention, picked.first_probabilities, nodes)?);
+        }
+        for (b, env) in envs.iter_mut().enumerate() {
+            if env.is_done() {
+                continue;
+            }
+            let mut action = env.begin_joint_action();
+            for &choice in &choices[b * uavs..(b + 1) * uavs] {
+                if choice >= 0 {
+                    let choice = choice as usize;
+                    action.assign(choice / nodes, choice % nodes)?;
+                }
+            }
+            env.step(&action)?;
+        }
+    }
+    let inspection = if inspect { Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes())?) } else { None };
+    let rollouts = envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
+    Ok(Decoded { rollouts, log_probs, inspection })
+}
+
+fn known_tasks(env: &Env<'_>) -> usize {
+    env.state().known.iter().filter(|&&k| k).count()
+}
+
+/// The pairs of one round's joint action, picked on the device.
+struct Picked {
+    /// `[batch, uavs]`: flat `u * nodes + j` indices in pick order, `-1` where the batch
+    /// element had nothing left to pick.
+    choices: Tensor<2, Int>,
+    /// `[batch]`: the summed log-probabilities of the picks.
+    log_prob: Tensor<1>,
+    /// The first instance's probabilities before each pick, `[uavs][uavs * nodes]`.
+    first_probabilities: Vec<Tensor<1>>,
+}
+
+/// Picks the joint action pair by pair from the masked, flattened logits.
+///
+/// # Shapes
+/// - logits, feasible: `[batch, uavs, nodes]`
+fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, inspect: bool) -> Picked {
+    let [batch, uavs, nodes] = logits.dims();
+    let device = logits.device();
+    let flat_logits = logits.reshape([batch, uavs * nodes]);
+    let mut open = feasible;
+    let mut choices = Vec::with_capacity(uavs);
+    let mut log_prob = Tensor::<2>::zeros([batch, 1], &device);
+    let mut first_probabilities = Vec::new();
+    let not_base = Tensor::<1, Int>::arange(0..nodes as i64, &device).not_equal_elem(0).reshape([1, 1, nodes]).repeat_dim(0, batch).repeat_dim(1, uavs);
+    for _ in 0..uavs {
+        let open_flat = open.clone().reshape([batch, uavs * nodes]);
+        let any = open_flat.clone().any_dim(1);
+        let masked = flat_logits.clone().mask_fill(open_flat.bool_not(), MASKED);
+        let log_p = log_softmax(masked.clone(), 1);
+        if inspect {
+            first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
+        }
+        let scores = match selection {
+            Selection::Greedy => masked.detach(),
+            Selection::Sample => {
+                let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
+                masked.detach().add(uniform.log().neg().log().neg())
+            }
+        };
+        let index = scores.argmax(1);
+        log_prob = log_prob.add(log_p.gather(1, index.clone()).mul(any.clone().float()));
+        let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
+        let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
+        let row = uav.one_hot::<2>(uavs).bool().reshape([batch, uavs, 1]).repeat_dim(2, nodes);
+        let column = node.one_hot::<2>(nodes).bool().reshape([batch, 1, nodes]).repeat_dim(1, uavs).bool_and(not_base.clone());
+        open = open.bool_and(row.bool_not()).bool_and(column.bool_not());
+        choices.push(index.mask_fill(any.bool_not(), -1));
+    }
+    Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
+}
+
+fn read_floats<const D: usize>(tensor: Tensor<D>) -> Result<Vec<f32>, DecodeError> {
+    tensor.try_into_vec_as::<f32>().map_err(|e| DecodeError::Read(format!("{e:?}")))
+}
+
+fn rows(values: Vec<f32>, width: usize, take_rows: usize, take_columns: usize) -> Vec<Vec<f32>> {
+    values.chunks(width).take(take_rows).map(|r| r[..take_columns].to_vec()).collect()
+}
+
+fn round_view(
+    env: &Env<'_>,
+    choices: &[i64],
+    history_attention: Option<Tensor<3>>,
+    probabilities: Vec<Tensor<1>>,
+    nodes: usize,
+) -> Result<RoundView, DecodeError> {
+    let instance = env.instance();
+    let (n, m1) = (instance.num_uavs(), instance.num_nodes());
+    let history_attention = match history_attention {
+        Some(weights) => {
+            let [_, uavs, _] = weights.dims();
+            rows(read_floats(weights.slice([0..1]).reshape([uavs * nodes]))?, nodes, n, m1)
+        }
+        None => Vec::new(),
+    };
+    let mut picks = Vec::new();
+    for (&choice, p) in choices.iter().zip(probabilities) {
+        if choice >= 0 && !env.is_done() {
+            let choice = choice as usize;
+            picks.push(PickView { uav: choice / nodes, node: choice % nodes, probabilities: rows(read_floats(p)?, nodes, n, m1) });
+        }
+    }
+    Ok(RoundView { history_attention, picks })
+}
+
+fn inspection(
+    config: &PolicyConfig,
+    encoded: &EncodedNodes,
+    layers: &[LayerInspection],
+    rounds: Vec<RoundView>,
+    m1: usize,
+) -> Result<Inspection, DecodeError> {
+    let [_, nodes, _] = encoded.nodes.dims();
+    let hops = config.channel_hops().unwrap_or(0);
+    let channels = (1..=hops).flat_map(|r| [format!("succ-{r}"), format!("pred-{r}")]).collect();
+    let mut views = Vec::with_capacity(layers.len());
+    for layer in layers {
+        let [_, heads, _, _] = layer.attention.dims();
+        let attention = read_floats(layer.attention.clone().slice([0..1]).reshape([heads * nodes * nodes]))?;
+        let attention = attention.chunks(nodes * nodes).map(|head| rows(head.to_vec(), nodes, m1, m1)).collect();
+        let message_norms = match &layer.message_norms {
+            Some(norms) => {
+                let [_, c, _] = norms.dims();
+                rows(read_floats(norms.clone().slice([0..1]).reshape([c * nodes]))?, nodes, c, m1)
+            }
+            None => Vec::new(),
+        };
+        views.push(LayerView {
+            channel_weights: layer.channel_weights.clone().map(read_floats).transpose()?.unwrap_or_default(),
+            mix: layer.mix.clone().map(read_floats).transpose()?.unwrap_or_default(),
+            message_norms,
+            attention,
+        });
+    }
+    Ok(Inspection { channels, layers: views, rounds })
+}
+
+/// The 8 symmetries of the unit square (rotations and reflections about its centre); each
+/// preserves every distance, so a plan for a transformed instance is a plan for the
+/// original.
+pub fn symmetry(point: DVec2, k: usize) -> DVec2 {
+    let (x, y) = (point.x, point.y);
+    let p = match k % 8 {
+        0 => (x, y),
+        1 => (1.0 - y, x),
+        2 => (1.0 - x, 1.0 - y),
+        3 => (y, 1.0 - x),
+        4 => (1.0 - x, y),
+        5 => (y, x),
+        6 => (x, 1.0 - y),
+        _ => (1.0 - y, 1.0 - x),
+    };
+    DVec2::new(p.0, p.1)
+}
+
+/// The instance under symmetry `k` of [`symmetry`].
+pub fn transformed(instance: &Instance, k: usize) -> Instance {
+    let tasks = instance.tasks().iter().map(|t| Task { pos: symmetry(t.pos, k), reward: t.reward }).collect();
+    Instance::new(
+        instance.name(),
+        symmetry(instance.base(), k),
+        tasks,
+        instance.dependencies().to_vec(),
+        instance.uavs().to_vec(),
+    )
+    .expect("a symmetry of a valid instance is valid")
+}
+
+/// Inference-time options beyond plain greedy decoding.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct InferenceOptions {
+    /// Also decode this many sampled episodes per view and keep the best (best-of-N).
+    pub samples: usize,
+    /// Decode all 8 symmetries of the square and keep the best.
+    pub symmetries: bool,
+}
+
+/// Plans one instance with the network: greedy decoding, plus sampling and symmetries if
+/// asked, keeping the best plan that passes the validator on the original instance (ties
+/// go to the plain greedy plan).
+pub fn plan(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instance: &Instance,
+    env_options: EnvOptions,
+    options: InferenceOptions,
+    device: &Device,
+) -> Result<Rollout, DecodeError> {
+    let views: Vec<Instance> = if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
+    let view_refs: Vec<&Instance> = views.iter().collect();
+    let mut candidates = decode(network, config, &view_refs, env_options, Selection::Greedy, false, device)?.rollouts;
+    if options.samples > 0 {
+        let repeated: Vec<&Instance> = view_refs.iter().flat_map(|v| std::iter::repeat_n(*v, options.samples)).collect();
+        candidates.extend(decode(network, config, &repeated, env_options, Selection::Sample, false, device)?.rollouts);
+    }
+    let mut best: Option<Rollout> = None;
+    for candidate in candidates {
+        let report = validate(instance, &candidate.plan);
+        if report.is_valid() && best.as_ref().is_none_or(|b| report.metrics.reward > b.reward) {
+            // Replay on the original instance, so that the trace's positions are its own.
+            let env = crate::mdp::replay(instance, &candidate.plan, env_options).or_else(|_| crate::mdp::replay(instance, &candidate.plan, EnvOptions::default()))?;
+            best = Some(Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() });
+        }
+    }
+    // The identity view's greedy plan was made by the MDP on the original instance, so
+    // `best` is always set; the fallback keeps this free of panics all the same.
+    best.ok_or(DecodeError::Mdp(MdpError::Finished))
+}

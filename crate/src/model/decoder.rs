@@ -1,0 +1,207 @@
+//! The context-aware decoder (section IV.B.c): UAV state embeddings, Prospective History
+//! Attention, self-attention across UAVs, cross-attention to the nodes, and the clipped
+//! compatibility logits of equation (14).
+
+use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::activation::softmax;
+
+use super::attention::{Attention, AttentionConfig, KeyValues, MASKED};
+use super::encoder::batch_norm_features;
+
+/// Configuration of [`ProspectiveHistoryAttention`].
+#[derive(Config, Debug)]
+pub struct ProspectiveHistoryAttentionConfig {
+    pub d_model: usize,
+}
+
+impl ProspectiveHistoryAttentionConfig {
+    pub fn init(&self, device: &Device) -> ProspectiveHistoryAttention {
+        let linear = || LinearConfig::new(self.d_model, self.d_model).with_bias(false).init(device);
+        ProspectiveHistoryAttention { query: linear(), key: linear(), d_model: self.d_model }
+    }
+}
+
+/// Prospective History Attention, equations (9) to (11): each UAV's query is the
+/// max-pool of the embeddings of the tasks it may take now (the base excluded); it
+/// attends over the nodes of its own history only.
+#[derive(Module, Debug)]
+pub struct ProspectiveHistoryAttention {
+    query: Linear,
+    key: Linear,
+    d_model: usize,
+}
+
+impl ProspectiveHistoryAttention {
+    /// `W_context^k h_out`, computed once per encoding.
+    ///
+    /// # Shapes
+    /// - nodes: `[batch, nodes, d_model]`
+    pub fn keys(&self, nodes: Tensor<3>) -> Tensor<3> {
+        self.key.forward(nodes)
+    }
+
+    /// # Shapes
+    /// - nodes, keys: `[batch, nodes, d_model]`
+    /// - feasible: `[batch, uavs, nodes]`, the feasibility mask `M_t`
+    /// - history: `[batch, uavs, nodes]`, true on the nodes of each UAV's history (the base
+    ///   always)
+    /// - output: the context `[batch, uavs, d_model]` and the weights `[batch, uavs, nodes]`
+    pub fn forward(
+        &self,
+        nodes: Tensor<3>,
+        keys: Tensor<3>,
+        feasible: Tensor<3, Bool>,
+        history: Tensor<3, Bool>,
+    ) -> (Tensor<3>, Tensor<3>) {
+        let pooled = masked_max_pool(nodes.clone(), feasible);
+        let query = self.query.forward(pooled);
+        let scores = query.matmul(keys.swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
+        let weights = softmax(scores.mask_fill(history.bool_not(), MASKED), 2);
+        (weights.clone().matmul(nodes), weights)
+    }
+}
+
+/// For each UAV, the feature-wise maximum of the embeddings of its feasible tasks (node 0,
+/// the base, excluded), or zeros when it has none.
+///
+/// The maximum's position is found on a detached copy and the embeddings are then
+/// gathered there, so that the gradient is the max-pool's own while autodiff keeps only a
+/// `[batch, uavs, d_model]` tensor instead of the `[batch, uavs, nodes, d_model]` one.
+///
+/// # Shapes
+/// - nodes: `[batch, nodes, d_model]`
+/// - feasible: `[batch, uavs, nodes]`
+/// - output: `[batch, uavs, d_model]`
+fn masked_max_pool(nodes: Tensor<3>, feasible: Tensor<3, Bool>) -> Tensor<3> {
+    let [batch, n, d] = nodes.dims();
+    let [_, uavs, _] = feasible.dims();
+    let device = nodes.device();
+    let not_base = Tensor::<1, Bool>::from_data(
+        TensorData::new((0..n).map(|j| j != 0).collect::<Vec<_>>(), [n]),
+        &device,
+    )
+    .reshape([1, 1, n])
+    .repeat_dim(0, batch)
+    .repeat_dim(1, uavs);
+    let tasks = feasible.bool_and(not_base);
+    let candidates = nodes
+        .clone()
+        .detach()
+        .reshape([batch, 1, n, d])
+        .repeat_dim(1, uavs)
+        .mask_fill(tasks.clone().bool_not().reshape([batch, uavs, n, 1]).repeat_dim(3, d), MASKED);
+    let at = candidates.argmax(2).reshape([batch, uavs, d]);
+    let gathered = nodes.gather(1, at);
+    let any = tasks.any_dim(2).float();
+    gathered.mul(any)
+}
+
+/// Configuration of [`Decoder`].
+#[derive(Config, Debug)]
+pub struct DecoderConfig {
+    /// Embedding width `d_h`. Default 128.
+    #[config(default = 128)]
+    pub d_model: usize,
+    /// Attention heads. Default 8.
+    #[config(default = 8)]
+    pub n_heads: usize,
+    /// The clipping constant `C` of equation (14). Default 10.
+    #[config(default = 10.0)]
+    pub tanh_clip: f64,
+    /// Whether to use Prospective History Attention (false: no history context).
+    #[config(default = true)]
+    pub use_pha: bool,
+    /// UAV state features: x, y and remaining range. Default 3.
+    #[config(default = 3)]
+    pub d_uav: usize,
+}
+
+impl DecoderConfig {
+    pub fn init(&self, device: &Device) -> Decoder {
+        Decoder {
+            uav_embedding: LinearConfig::new(self.d_uav, self.d_model).init(device),
+            pha: self.use_pha.then(|| ProspectiveHistoryAttentionConfig::new(self.d_model).init(device)),
+            uav_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
+            uav_norm: BatchNormConfig::new(self.d_model).init(device),
+            cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
+            d_model: self.d_model,
+            tanh_clip: self.tanh_clip,
+        }
+    }
+}
+
+/// The decoder.
+#[derive(Module, Debug)]
+pub struct Decoder {
+    uav_embedding: Linear,
+    pha: Option<ProspectiveHistoryAttention>,
+    uav_attention: Attention,
+    uav_norm: BatchNorm,
+    cross_attention: Attention,
+    d_model: usize,
+    tanh_clip: f64,
+}
+
+/// The node embeddings with everything the decoder derives from them once per encoding.
+#[derive(Debug, Clone)]
+pub struct EncodedNodes {
+    /// `h_out`, `[batch, nodes, d_model]`.
+    pub nodes: Tensor<3>,
+    /// True for padding nodes, `[batch, nodes]`.
+    pub padding: Tensor<2, Bool>,
+    cross: KeyValues,
+    pha_keys: Option<Tensor<3>>,
+}
+
+/// The decoder's inputs for one round.
+#[derive(Debug, Clone)]
+pub struct RoundInputs {
+    /// x, y and remaining range of every UAV, `[batch, uavs, 3]`.
+    pub uav_state: Tensor<3>,
+    /// The feasibility mask `M_t`, `[batch, uavs, nodes]`.
+    pub feasible: Tensor<3, Bool>,
+    /// Nodes in each UAV's history, the base included, `[batch, uavs, nodes]`.
+    pub history: Tensor<3, Bool>,
+    /// True for padding UAVs, `[batch, uavs]`.
+    pub uav_padding: Tensor<2, Bool>,
+}
+
+/// The decoder's outputs for one round.
+#[derive(Debug, Clone)]
+pub struct RoundOutputs {
+    /// Compatibility logits `S`, `[batch, uavs, nodes]`, before masking.
+    pub logits: Tensor<3>,
+    /// PHA weights over each UAV's history, `[batch, uavs, nodes]` (absent without PHA).
+    pub history_attention: Option<Tensor<3>>,
+}
+
+impl Decoder {
+    /// Prepares the per-encoding projections.
+    pub fn prepare(&self, nodes: Tensor<3>, padding: Tensor<2, Bool>) -> EncodedNodes {
+        EncodedNodes {
+            cross: self.cross_attention.keys_values(nodes.clone()),
+            pha_keys: self.pha.as_ref().map(|pha| pha.keys(nodes.clone())),
+            nodes,
+            padding,
+        }
+    }
+
+    /// One round of equations (9) to (14).
+    pub fn forward(&self, encoded: &EncodedNodes, inputs: RoundInputs) -> RoundOutputs {
+        let uavs = self.uav_embedding.forward(inputs.uav_state);
+        let (uavs, history_attention) = match (&self.pha, &encoded.pha_keys) {
+            (Some(pha), Some(keys)) => {
+                let (context, weights) =
+                    pha.forward(encoded.nodes.clone(), keys.clone(), inputs.feasible, inputs.history);
+                (uavs.add(context), Some(weights))
+            }
+            _ => (uavs, None),
+        };
+        let team = self.uav_attention.forward(uavs.clone(), uavs.clone(), Some(inputs.uav_padding)).context;
+        let uavs = batch_norm_features(&self.uav_norm, team.add(uavs));
+        let uavs = self.cross_attention.attend(uavs, &encoded.cross, Some(encoded.padding.clone())).context;
+        let scores = uavs.matmul(encoded.nodes.clone().swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
+        RoundOutputs { logits: scores.tanh().mul_scalar(self.tanh_clip), history_attention }
+    }
+}

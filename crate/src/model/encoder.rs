@@ -1,0 +1,221 @@
+//! The dual-branch hybrid attention encoder (section IV.B.b): per layer, multi-head
+//! self-attention and Causal-Graph Attention on the same input, mixed by a learned convex
+//! combination, then residual + BatchNorm, a feed-forward block, residual + BatchNorm.
+
+use burn::module::Param;
+use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
+use burn::prelude::*;
+use burn::tensor::activation::{relu, softmax};
+
+use super::attention::{Attention, AttentionConfig};
+
+/// Configuration of [`CausalGraphAttention`].
+#[derive(Config, Debug)]
+pub struct CausalGraphAttentionConfig {
+    /// Embedding width `d_h`.
+    pub d_model: usize,
+    /// Number of hops `R`; the module has `2R` channels.
+    pub max_hops: usize,
+}
+
+impl CausalGraphAttentionConfig {
+    pub fn init(&self, device: &Device) -> CausalGraphAttention {
+        let channels = 2 * self.max_hops;
+        CausalGraphAttention {
+            // One projection for all 2R channels: W_succ^r and W_pred^r side by side.
+            project: LinearConfig::new(self.d_model, channels * self.d_model).with_bias(false).init(device),
+            combine: LinearConfig::new(self.d_model, self.d_model).with_bias(false).init(device),
+            alpha: Param::from_tensor(Tensor::zeros([channels], device)),
+            channels,
+            d_model: self.d_model,
+        }
+    }
+}
+
+/// Causal-Graph Attention, equations (4) and (5): each of the `2R` channels projects the
+/// embeddings with its own matrix and propagates them with its operator (the successor
+/// operator `Ẽ_r` or the predecessor operator `Ẽ_rᵀ`); the channels are fused with the
+/// weights `softmax(alpha)` and the sum is projected by `W_co`.
+#[derive(Module, Debug)]
+pub struct CausalGraphAttention {
+    project: Linear,
+    combine: Linear,
+    /// The learned channel logits `alpha^(l)`, in operator order
+    /// `[succ_1, pred_1, succ_2, pred_2, ...]`.
+    alpha: Param<Tensor<1>>,
+    channels: usize,
+    d_model: usize,
+}
+
+/// The output of [`CausalGraphAttention::forward`].
+#[derive(Debug, Clone)]
+pub struct CgaOutput {
+    /// `[batch, nodes, d_model]`
+    pub output: Tensor<3>,
+    /// The norm of each channel's message at each node, `[batch, 2R, nodes]`.
+    pub message_norms: Tensor<3>,
+}
+
+impl CausalGraphAttention {
+    /// The channel weights `softmax(alpha)`, `[2R]`.
+    pub fn channel_weights(&self) -> Tensor<1> {
+        softmax(self.alpha.val(), 0)
+    }
+
+    /// # Shapes
+    /// - nodes: `[batch, nodes, d_model]`
+    /// - operators: `[batch, 2R, nodes, nodes]`
+    pub fn forward(&self, nodes: Tensor<3>, operators: Tensor<4>) -> CgaOutput {
+        let [batch, n, d] = nodes.dims();
+        let messages = self.project.forward(nodes).reshape([batch, n, self.channels, d]).swap_dims(1, 2);
+        let propagated = operators.matmul(messages);
+        let message_norms = propagated.clone().detach().square().sum_dim(3).sqrt().reshape([batch, self.channels, n]);
+        let weights = self.channel_weights().reshape([1, self.channels, 1, 1]);
+        let fused = propagated.mul(weights).sum_dim(1).reshape([batch, n, d]);
+        CgaOutput { output: self.combine.forward(fused), message_norms }
+    }
+}
+
+/// Configuration of [`EncoderLayer`].
+#[derive(Config, Debug)]
+pub struct EncoderLayerConfig {
+    /// Embedding width `d_h`. Default 128.
+    #[config(default = 128)]
+    pub d_model: usize,
+    /// Attention heads. Default 8.
+    #[config(default = 8)]
+    pub n_heads: usize,
+    /// Hidden width of the feed-forward block. Default 512.
+    #[config(default = 512)]
+    pub d_ff: usize,
+    /// Hops `R` of the causal channels; `None` leaves the CGA branch out (MHA only).
+    pub max_hops: Option<usize>,
+}
+
+impl EncoderLayerConfig {
+    pub fn init(&self, device: &Device) -> EncoderLayer {
+        EncoderLayer {
+            attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
+            cga: self.max_hops.map(|r| CausalGraphAttentionConfig::new(self.d_model, r).init(device)),
+            beta: Param::from_tensor(Tensor::zeros([2], device)),
+            norm_mix: BatchNormConfig::new(self.d_model).init(device),
+            feed_forward_in: LinearConfig::new(self.d_model, self.d_ff).init(device),
+            feed_forward_out: LinearConfig::new(self.d_ff, self.d_model).init(device),
+            norm_feed_forward: BatchNormConfig::new(self.d_model).init(device),
+        }
+    }
+}
+
+/// One encoder layer, equations (6) to (8).
+#[derive(Module, Debug)]
+pub struct EncoderLayer {
+    attention: Attention,
+    cga: Option<CausalGraphAttention>,
+    /// The MixConnection logits `beta^(l) = [beta_m, beta_c]`.
+    beta: Param<Tensor<1>>,
+    norm_mix: BatchNorm,
+    feed_forward_in: Linear,
+    feed_forward_out: Linear,
+    norm_feed_forward: BatchNorm,
+}
+
+/// What an encoder layer exposes for inspection.
+#[derive(Debug, Clone)]
+pub struct LayerInspection {
+    /// MHA weights per head, `[batch, heads, nodes, nodes]`.
+    pub attention: Tensor<4>,
+    /// `softmax(alpha)`, `[2R]` (absent without CGA).
+    pub channel_weights: Option<Tensor<1>>,
+    /// `softmax(beta)` = `[mha, cga]` (absent without CGA).
+    pub mix: Option<Tensor<1>>,
+    /// Per-channel CGA message norms, `[batch, 2R, nodes]` (absent without CGA).
+    pub message_norms: Option<Tensor<3>>,
+}
+
+/// BatchNorm over the feature axis of `[batch, nodes, features]`: burn's BatchNorm takes
+/// the features on axis 1.
+pub(crate) fn batch_norm_features(norm: &BatchNorm, x: Tensor<3>) -> Tensor<3> {
+    norm.forward(x.swap_dims(1, 2)).swap_dims(1, 2)
+}
+
+impl EncoderLayer {
+    /// # Shapes
+    /// - nodes: `[batch, nodes, d_model]`
+    /// - operators: `[batch, 2R, nodes, nodes]` (ignored without CGA)
+    /// - padding: `[batch, nodes]`, true for padding nodes
+    pub fn forward(
+        &self,
+        nodes: Tensor<3>,
+        operators: Option<&Tensor<4>>,
+        padding: Option<Tensor<2, Bool>>,
+    ) -> (Tensor<3>, LayerInspection) {
+        let mha = self.attention.forward(nodes.clone(), nodes.clone(), padding);
+        let (mixed, channel_weights, mix, message_norms) = match (&self.cga, operators) {
+            (Some(cga), Some(operators)) => {
+                let causal = cga.forward(nodes.clone(), operators.clone());
+                let mix = softmax(self.beta.val(), 0);
+                let m = mix.clone().slice([0..1]).reshape([1, 1, 1]);
+                let c = mix.clone().slice([1..2]).reshape([1, 1, 1]);
+                let mixed = mha.context.mul(m).add(causal.output.mul(c));
+                (mixed, Some(cga.channel_weights()), Some(mix), Some(causal.message_norms))
+            }
+            _ => (mha.context, None, None, None),
+        };
+        let nodes = batch_norm_features(&self.norm_mix, nodes.add(mixed));
+        let hidden = self.feed_forward_out.forward(relu(self.feed_forward_in.forward(nodes.clone())));
+        let nodes = batch_norm_features(&self.norm_feed_forward, nodes.add(hidden));
+        (nodes, LayerInspection { attention: mha.weights, channel_weights, mix, message_norms })
+    }
+}
+
+/// Configuration of [`Encoder`].
+#[derive(Config, Debug)]
+pub struct EncoderConfig {
+    /// The layer configuration, shared by all layers.
+    pub layer: EncoderLayerConfig,
+    /// Number of layers `L`. Default 3.
+    #[config(default = 3)]
+    pub n_layers: usize,
+    /// Input features per node: x, y and reward. Default 3.
+    #[config(default = 3)]
+    pub d_input: usize,
+}
+
+impl EncoderConfig {
+    pub fn init(&self, device: &Device) -> Encoder {
+        Encoder {
+            embedding: LinearConfig::new(self.d_input, self.layer.d_model).init(device),
+            layers: (0..self.n_layers).map(|_| self.layer.init(device)).collect(),
+        }
+    }
+}
+
+/// The encoder: a linear input embedding and `L` layers.
+#[derive(Module, Debug)]
+pub struct Encoder {
+    embedding: Linear,
+    layers: Vec<EncoderLayer>,
+}
+
+impl Encoder {
+    /// # Shapes
+    /// - features: `[batch, nodes, d_input]`
+    /// - operators: `[batch, 2R, nodes, nodes]`
+    /// - padding: `[batch, nodes]`
+    /// - output: `[batch, nodes, d_model]`, and one inspection per layer
+    pub fn forward(
+        &self,
+        features: Tensor<3>,
+        operators: Option<&Tensor<4>>,
+        padding: Option<Tensor<2, Bool>>,
+    ) -> (Tensor<3>, Vec<LayerInspection>) {
+        let mut nodes = self.embedding.forward(features);
+        let mut inspections = Vec::with_capacity(self.layers.len());
+        for layer in &self.layers {
+            let (next, inspection) = layer.forward(nodes, operators, padding.clone());
+            nodes = next;
+            inspections.push(inspection);
+        }
+        (nodes, inspections)
+    }
+}

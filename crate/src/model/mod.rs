@@ -1,0 +1,167 @@
+//! The C2T-JA policy network of section IV.B, its variants, decoding, and weights.
+//!
+//! The network has no backend type parameter: burn 0.22 picks the backend at run time
+//! from the [`Device`] (flex on the CPU, wgpu for GPUs and WebGPU), so the same code runs
+//! natively, on a GPU and in the browser.
+//!
+//! - [`encoder`]: input embedding and the dual-branch (MHA + CGA) layers.
+//! - [`decoder`]: UAV embeddings, PHA, team self-attention, cross-attention, logits.
+//! - [`features`]: instances and MDP states turned into input tensors.
+//! - [`decode`]: joint allocation round by round, greedy or sampled, with the core's MDP
+//!   as the environment; best-of-N and the 8 symmetries of the square.
+//! - [`store`]: saving and loading a model with its configuration.
+
+pub mod attention;
+pub mod decode;
+pub mod decoder;
+pub mod encoder;
+pub mod features;
+pub mod store;
+
+use burn::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use decoder::{Decoder, DecoderConfig, EncodedNodes, RoundInputs, RoundOutputs};
+use encoder::{Encoder, EncoderConfig, EncoderLayerConfig, LayerInspection};
+use features::NodeInputs;
+
+/// The network variants of the paper's comparison and ablation.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variant {
+    /// The full model.
+    C2tJa,
+    /// The attention-model baseline adapted to joint allocation: MHA-only encoder, no
+    /// causal channels, no PHA; the same masks and joint decoding.
+    AmJoint,
+    /// Without Causal-Graph Attention: the MHA branch only, PHA kept.
+    NoCga,
+    /// Without Prospective History Attention: no history context.
+    NoPha,
+    /// Without the causal extension: `R = 1`, direct dependencies only.
+    NoCe,
+}
+
+impl Variant {
+    pub const ALL: [Variant; 5] = [Variant::C2tJa, Variant::AmJoint, Variant::NoCga, Variant::NoPha, Variant::NoCe];
+
+    /// The name used on the command line and in model cards.
+    pub fn name(self) -> &'static str {
+        match self {
+            Variant::C2tJa => "c2t-ja",
+            Variant::AmJoint => "am-joint",
+            Variant::NoCga => "no-cga",
+            Variant::NoPha => "no-pha",
+            Variant::NoCe => "no-ce",
+        }
+    }
+
+    pub fn parse(text: &str) -> Result<Self, String> {
+        Self::ALL.into_iter().find(|v| v.name() == text).ok_or_else(|| {
+            let names: Vec<&str> = Self::ALL.iter().map(|v| v.name()).collect();
+            format!("unknown model variant {text:?}: expected one of {}", names.join(", "))
+        })
+    }
+}
+
+/// Configuration of [`PolicyNetwork`]; the defaults are the paper's.
+#[derive(Config, Debug, PartialEq)]
+pub struct PolicyConfig {
+    /// Embedding width `d_h`. Default 128.
+    #[config(default = 128)]
+    pub d_model: usize,
+    /// Attention heads, in the encoder and the decoder. Default 8.
+    #[config(default = 8)]
+    pub n_heads: usize,
+    /// Encoder layers `L`. Default 3.
+    #[config(default = 3)]
+    pub n_layers: usize,
+    /// Hidden width of the encoder's feed-forward blocks. Default 512.
+    #[config(default = 512)]
+    pub d_ff: usize,
+    /// Hops `R` of the causal channels. Default 3.
+    #[config(default = 3)]
+    pub max_hops: usize,
+    /// The logit clipping constant `C`. Default 10.
+    #[config(default = 10.0)]
+    pub tanh_clip: f64,
+    /// Whether the encoder has the CGA branch. Default true.
+    #[config(default = true)]
+    pub use_cga: bool,
+    /// Whether the decoder has PHA. Default true.
+    #[config(default = true)]
+    pub use_pha: bool,
+}
+
+impl PolicyConfig {
+    /// The paper's configuration for a variant.
+    pub fn variant(variant: Variant) -> Self {
+        let config = Self::new();
+        match variant {
+            Variant::C2tJa => config,
+            Variant::AmJoint => config.with_use_cga(false).with_use_pha(false),
+            Variant::NoCga => config.with_use_cga(false),
+            Variant::NoPha => config.with_use_pha(false),
+            Variant::NoCe => config.with_max_hops(1),
+        }
+    }
+
+    /// Checks the configuration before it builds anything.
+    pub fn check(&self) -> Result<(), String> {
+        if self.d_model == 0 || self.n_heads == 0 || self.d_model % self.n_heads != 0 {
+            return Err(format!("d_model ({}) must be a positive multiple of n_heads ({})", self.d_model, self.n_heads));
+        }
+        if self.n_layers == 0 || self.d_ff == 0 || self.max_hops == 0 {
+            return Err("n_layers, d_ff and max_hops must be positive".into());
+        }
+        if !(self.tanh_clip.is_finite() && self.tanh_clip > 0.0) {
+            return Err("tanh_clip must be finite and positive".into());
+        }
+        Ok(())
+    }
+
+    /// Hops of the channels the encoder consumes, or `None` without CGA.
+    pub fn channel_hops(&self) -> Option<usize> {
+        self.use_cga.then_some(self.max_hops)
+    }
+
+    /// Builds the network with freshly initialized weights.
+    pub fn init(&self, device: &Device) -> Result<PolicyNetwork, String> {
+        self.check()?;
+        let layer = EncoderLayerConfig::new()
+            .with_d_model(self.d_model)
+            .with_n_heads(self.n_heads)
+            .with_d_ff(self.d_ff)
+            .with_max_hops(self.channel_hops());
+        Ok(PolicyNetwork {
+            encoder: EncoderConfig::new(layer).with_n_layers(self.n_layers).init(device),
+            decoder: DecoderConfig::new()
+                .with_d_model(self.d_model)
+                .with_n_heads(self.n_heads)
+                .with_tanh_clip(self.tanh_clip)
+                .with_use_pha(self.use_pha)
+                .init(device),
+        })
+    }
+}
+
+/// The policy network `π_θ`: the encoder and the decoder.
+#[derive(Module, Debug)]
+pub struct PolicyNetwork {
+    pub encoder: Encoder,
+    pub decoder: Decoder,
+}
+
+impl PolicyNetwork {
+    /// Encodes a batch of instances once; the result serves every round of the episode.
+    pub fn encode(&self, inputs: &NodeInputs) -> (EncodedNodes, Vec<LayerInspection>) {
+        let (nodes, inspections) =
+            self.encoder.forward(inputs.features.clone(), inputs.operators.as_ref(), Some(inputs.padding.clone()));
+        (self.decoder.prepare(nodes, inputs.padding.clone()), inspections)
+    }
+
+    /// The logits of one round.
+    pub fn round(&self, encoded: &EncodedNodes, inputs: RoundInputs) -> RoundOutputs {
+        self.decoder.forward(encoded, inputs)
+    }
+}

@@ -1,0 +1,246 @@
+//! The policy network on the CPU backend: shapes, masks, equivariance, determinism,
+//! variants, inference options and weights.
+
+use burn::prelude::*;
+use c2t::instance::{Task, Uav};
+use c2t::model::decode::{decode, plan, transformed, InferenceOptions, Selection};
+use c2t::model::features::node_inputs;
+use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
+use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
+use c2t::{generate, validate, EnvOptions, GeneratorConfig, Instance, Structure};
+use glam::DVec2;
+
+fn device() -> Device {
+    Device::flex()
+}
+
+/// A small network, so that the tests stay quick; the paper's sizes are the defaults.
+fn small(variant: Variant) -> (PolicyConfig, PolicyNetwork) {
+    let config = PolicyConfig::variant(variant).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
+    let network = config.init(&device()).unwrap();
+    (config, network)
+}
+
+fn instances(count: u64, tasks: usize, uavs: usize) -> Vec<Instance> {
+    (0..count)
+        .map(|i| {
+            let structure = Structure::ALL[i as usize % 4];
+            generate(&GeneratorConfig::new(structure, tasks + i as usize, uavs + (i as usize % 2), 1.8), 11, i).unwrap()
+        })
+        .collect()
+}
+
+#[test]
+fn shapes_follow_the_paper() {
+    let (config, network) = small(Variant::C2tJa);
+    let batch = instances(3, 20, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let nodes = batch.iter().map(Instance::num_nodes).max().unwrap();
+    let inputs = node_inputs(&refs, None, config.channel_hops(), nodes, &device());
+    assert_eq!(inputs.features.dims(), [3, nodes, 3]);
+    assert_eq!(inputs.operators.as_ref().unwrap().dims(), [3, 6, nodes, nodes]);
+    let (encoded, layers) = network.encode(&inputs);
+    assert_eq!(encoded.nodes.dims(), [3, nodes, 32]);
+    assert_eq!(layers.len(), 2);
+    assert_eq!(layers[0].attention.dims(), [3, 4, nodes, nodes]);
+    assert_eq!(layers[0].message_norms.as_ref().unwrap().dims(), [3, 6, nodes]);
+    let weights: Vec<f32> = layers[0].channel_weights.clone().unwrap().try_into_vec_as().unwrap();
+    assert!((weights.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+}
+
+#[test]
+fn every_decoded_plan_is_valid_for_every_variant_and_selection() {
+    let batch = instances(6, 15, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    for variant in Variant::ALL {
+        let (config, network) = small(variant);
+        for selection in [Selection::Greedy, Selection::Sample] {
+            for options in [EnvOptions::default(), EnvOptions::with_perception_radius(0.3).unwrap()] {
+                let decoded = decode(&network, &config, &refs, options, selection, false, &device()).unwrap();
+                assert_eq!(decoded.rollouts.len(), batch.len());
+                for (instance, rollout) in batch.iter().zip(&decoded.rollouts) {
+                    let report = validate(instance, &rollout.plan);
+                    assert!(report.is_valid(), "{variant:?} {selection:?}: {:?}", report.violations);
+                    assert_eq!(report.metrics.reward, rollout.reward);
+                }
+                let log_probs: Vec<f32> = decoded.log_probs.try_into_vec_as().unwrap();
+                assert!(log_probs.iter().all(|p| p.is_finite() && *p <= 1e-4), "{log_probs:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn greedy_decoding_is_deterministic() {
+    let (config, network) = small(Variant::C2tJa);
+    let batch = instances(3, 25, 3);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let a = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let b = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let plans = |d: &c2t::model::decode::Decoded| d.rollouts.iter().map(|r| r.plan.clone()).collect::<Vec<_>>();
+    assert_eq!(plans(&a), plans(&b));
+    // Decoding alone and in a batch gives the same plan.
+    let alone = decode(&network, &config, &refs[1..2], EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    assert_eq!(alone.rollouts[0].plan, a.rollouts[1].plan);
+}
+
+/// Relabels the tasks of an instance by `order` (new task `k + 1` is old task `order[k]`).
+fn permuted(instance: &Instance, order: &[usize]) -> Instance {
+    let mut new_id = vec![0; instance.num_nodes()];
+    for (k, &old) in order.iter().enumerate() {
+        new_id[old] = k + 1;
+    }
+    let tasks = order.iter().map(|&old| instance.tasks()[old - 1]).collect();
+    let deps = instance.dependencies().iter().map(|&(a, b)| (new_id[a], new_id[b])).collect();
+    Instance::new("p", instance.base(), tasks, deps, instance.uavs().to_vec()).unwrap()
+}
+
+#[test]
+fn the_encoder_is_equivariant_to_task_order() {
+    for variant in [Variant::C2tJa, Variant::AmJoint] {
+        let (config, network) = small(variant);
+        let instance = &instances(1, 30, 2)[0];
+        let m = instance.num_tasks();
+        let order: Vec<usize> = (1..=m).rev().collect();
+        let other = permuted(instance, &order);
+        let embed = |i: &Instance| -> Vec<f32> {
+            let inputs = node_inputs(&[i], None, config.channel_hops(), i.num_nodes(), &device());
+            network.encode(&inputs).0.nodes.try_into_vec_as().unwrap()
+        };
+        let (a, b) = (embed(instance), embed(&other));
+        let d = 32;
+        for (k, &old) in order.iter().enumerate() {
+            for f in 0..d {
+                let (x, y) = (a[old * d + f], b[(k + 1) * d + f]);
+                assert!((x - y).abs() < 1e-4, "{variant:?}: node {old} feature {f}: {x} vs {y}");
+            }
+        }
+        for f in 0..d {
+            assert!((a[f] - b[f]).abs() < 1e-4, "the base keeps its embedding");
+        }
+    }
+}
+
+#[test]
+fn symmetries_preserve_distances_and_inference_options_only_improve() {
+    let instance = &instances(1, 30, 3)[0];
+    for k in 0..8 {
+        let t = transformed(instance, k);
+        for (a, b) in [(0, 1), (3, 17), (29, 30)] {
+            assert!((t.distance(a, b) - instance.distance(a, b)).abs() < 1e-12);
+        }
+    }
+    let (config, network) = small(Variant::C2tJa);
+    let greedy = plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
+    let options = InferenceOptions { samples: 4, symmetries: true };
+    let best = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
+    assert!(validate(instance, &best.plan).is_valid());
+    assert!(best.reward >= greedy.reward);
+}
+
+#[test]
+fn the_inspection_covers_layers_rounds_and_picks() {
+    let (config, network) = small(Variant::C2tJa);
+    let instance = &instances(1, 12, 2)[0];
+    let decoded = decode(&network, &config, &[instance], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+    let inspection = decoded.inspection.unwrap();
+    assert_eq!(inspection.channels, ["succ-1", "pred-1", "succ-2", "pred-2", "succ-3", "pred-3"]);
+    assert_eq!(inspection.layers.len(), 2);
+    let layer = &inspection.layers[0];
+    assert_eq!(layer.channel_weights.len(), 6);
+    assert_eq!(layer.mix.len(), 2);
+    assert_eq!(layer.attention.len(), 4);
+    assert_eq!(layer.attention[0].len(), instance.num_nodes());
+    let rollout = &decoded.rollouts[0];
+    assert_eq!(inspection.rounds.len(), rollout.trace.rounds.len());
+    for (view, round) in inspection.rounds.iter().zip(&rollout.trace.rounds) {
+        let picked: Vec<(usize, usize)> = view.picks.iter().map(|p| (p.uav, p.node)).collect();
+        assert_eq!(picked, round.assignments, "the inspection shows the pairs in the order chosen");
+        for pick in &view.picks {
+            let total: f32 = pick.probabilities.iter().flatten().sum();
+            assert!((total - 1.0).abs() < 1e-4, "{total}");
+            assert!(pick.probabilities[pick.uav][pick.node] > 0.0);
+        }
+        assert_eq!(view.history_attention.len(), instance.num_uavs());
+    }
+}
+
+#[test]
+fn weights_round_trip_through_bytes_with_identical_plans() {
+    for variant in [Variant::C2tJa, Variant::NoPha] {
+        let (config, network) = small(variant);
+        let batch = instances(3, 20, 2);
+        let refs: Vec<&Instance> = batch.iter().collect();
+        let bytes = to_bytes(&config, &network, Default::default()).unwrap();
+        let (header, loaded) = from_bytes(&bytes, &device()).unwrap();
+        assert_eq!(header.config, config);
+        let before = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        let after = decode(&loaded, &header.config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        for (a, b) in before.rollouts.iter().zip(&after.rollouts) {
+            assert_eq!(a.plan, b.plan);
+        }
+        let a: Vec<f32> = before.log_probs.try_into_vec_as().unwrap();
+        let b: Vec<f32> = after.log_probs.try_into_vec_as().unwrap();
+        assert_eq!(a, b);
+    }
+}
+
+#[test]
+fn bad_model_files_get_clear_errors() {
+    let (config, network) = small(Variant::C2tJa);
+    let bytes = to_bytes(&config, &network, Default::default()).unwrap();
+    assert_eq!(from_bytes(b"not a model", &device()).unwrap_err(), StoreError::NotAModel);
+    assert!(matches!(from_bytes(&bytes[..10], &device()).unwrap_err(), StoreError::Truncated(_)));
+    assert!(matches!(from_bytes(&bytes[..bytes.len() / 2], &device()).unwrap_err(), StoreError::Weights(_)));
+    // A header that promises another network than the weights hold.
+    let (other, _) = small(Variant::AmJoint);
+    let header = serde_json::to_vec(&serde_json::json!({"format": "c2t-model/1", "config": other})).unwrap();
+    let (_, weights) = read_header(&bytes).unwrap();
+    let mut forged = b"C2TMODEL".to_vec();
+    forged.extend_from_slice(&(header.len() as u32).to_le_bytes());
+    forged.extend_from_slice(&header);
+    forged.extend_from_slice(weights);
+    let err = from_bytes(&forged, &device()).unwrap_err();
+    assert!(matches!(err, StoreError::Weights(_)), "{err:?}");
+    let bad = PolicyConfig::new().with_n_heads(7);
+    assert!(bad.init(&device()).unwrap_err().contains("multiple of n_heads"));
+}
+
+#[test]
+fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
+    let (config, network) = small(Variant::C2tJa);
+    // One task out of reach, one locked behind it, one free: only the free task and the base
+    // may be chosen.
+    let instance = Instance::new(
+        "corner",
+        DVec2::new(0.0, 0.0),
+        vec![
+            Task { pos: DVec2::new(1.0, 1.0), reward: 1.0 },
+            Task { pos: DVec2::new(0.1, 0.1), reward: 1.0 },
+            Task { pos: DVec2::new(0.1, 0.0), reward: 1.0 },
+        ],
+        vec![(1, 2)],
+        vec![Uav { range: 0.5 }, Uav { range: 0.5 }],
+    )
+    .unwrap();
+    for _ in 0..5 {
+        let decoded = decode(&network, &config, &[&instance], EnvOptions::default(), Selection::Sample, false, &device()).unwrap();
+        let plan = &decoded.rollouts[0].plan;
+        assert!(validate(&instance, plan).is_valid());
+        assert!(plan.routes.iter().flatten().all(|&t| t == 3), "{plan:?}");
+    }
+}
+
+#[test]
+fn gradients_reach_the_parameters_through_the_log_probabilities() {
+    let (config, _) = small(Variant::C2tJa);
+    let autodiff = device().autodiff();
+    let network = config.init(&autodiff).unwrap();
+    let batch = instances(2, 10, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let decoded = decode(&network, &config, &refs, EnvOptions::default(), Selection::Sample, false, &autodiff).unwrap();
+    let loss = decoded.log_probs.sum().neg();
+    let grads = loss.backward();
+    let params = burn::optim::GradientsParams::from_grads(grads, &network);
+    assert!(!params.is_empty(), "some parameter must receive a gradient");
+}
