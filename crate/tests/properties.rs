@@ -112,7 +112,7 @@ impl<P: Policy> Policy for MaskByDefinition<P> {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+    #![proptest_config(ProptestConfig { cases: 256, ..ProptestConfig::default() })]
 
     #[test]
     fn every_plan_of_every_policy_passes_the_validator(
