@@ -13,6 +13,7 @@ pub mod generator;
 pub mod instance;
 mod json;
 pub mod mdp;
+#[cfg(feature = "model")]
 pub mod model;
 pub mod plan;
 pub mod policy;
@@ -27,6 +28,8 @@ pub use json::JsonError;
 pub use mdp::{replay, Env, EnvOptions, JointAction, Mask, MdpError};
 pub use plan::{Plan, PlanError, Trace};
 pub use policy::{rollout, GreedyPolicy, Policy, RandomPolicy, Rollout};
-pub use solve::{solve, LoadedModel, SolveError, Solver, SolverName};
+#[cfg(feature = "model")]
+pub use solve::LoadedModel;
+pub use solve::{solve, SolveError, Solver, SolverName};
 pub use stats::Summary;
 pub use validate::{validate, Metrics, Report, Violation};

@@ -1,12 +1,13 @@
 //! The solvers offered by name, behind one entry point for the CLI and the browser.
 
-use burn::prelude::Device;
-
 use crate::instance::Instance;
 use crate::mdp::{EnvOptions, MdpError};
-use crate::model::decode::{plan as model_plan, DecodeError, InferenceOptions};
-use crate::model::store::ModelHeader;
-use crate::model::PolicyNetwork;
+#[cfg(feature = "model")]
+use crate::model::{
+    decode::{plan as model_plan, DecodeError, InferenceOptions},
+    store::ModelHeader,
+    PolicyNetwork,
+};
 use crate::policy::{rollout, GreedyPolicy, RandomPolicy, Rollout};
 
 /// A solver the command line and the web app can name.
@@ -46,13 +47,14 @@ impl std::fmt::Display for SolverName {
     }
 }
 
+#[cfg(feature = "model")]
 /// A policy network ready to plan: its header (configuration and metadata), its weights
 /// and the device they live on.
 #[derive(Debug, Clone)]
 pub struct LoadedModel {
     pub header: ModelHeader,
     pub network: PolicyNetwork,
-    pub device: Device,
+    pub device: burn::prelude::Device,
 }
 
 /// A solver with everything it needs.
@@ -62,6 +64,7 @@ pub enum Solver {
     /// The random policy with its seed.
     Random(u64),
     /// A network with its inference options.
+    #[cfg(feature = "model")]
     Model(Box<LoadedModel>, InferenceOptions),
 }
 
@@ -71,6 +74,7 @@ impl Solver {
         match self {
             Solver::Greedy => SolverName::Greedy,
             Solver::Random(_) => SolverName::Random,
+            #[cfg(feature = "model")]
             Solver::Model(..) => SolverName::Model,
         }
     }
@@ -81,6 +85,7 @@ impl Solver {
 pub enum SolveError {
     #[error(transparent)]
     Mdp(#[from] MdpError),
+    #[cfg(feature = "model")]
     #[error(transparent)]
     Decode(#[from] DecodeError),
 }
@@ -90,6 +95,7 @@ pub fn solve(instance: &Instance, options: EnvOptions, solver: &Solver) -> Resul
     Ok(match solver {
         Solver::Greedy => rollout(instance, options, &mut GreedyPolicy)?,
         Solver::Random(seed) => rollout(instance, options, &mut RandomPolicy::new(*seed))?,
+        #[cfg(feature = "model")]
         Solver::Model(model, inference) => {
             model_plan(&model.network, &model.header.config, instance, options, *inference, &model.device)?
         }
