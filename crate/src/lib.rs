@@ -16,10 +16,13 @@ pub mod mdp;
 #[cfg(feature = "model")]
 pub mod model;
 pub mod plan;
+pub mod plot;
 pub mod policy;
 pub mod rng;
 pub mod solve;
 pub mod stats;
+#[cfg(feature = "model")]
+pub mod train;
 pub mod validate;
 
 pub use generator::{generate, GeneratorConfig, Preset, Structure, PRESETS};

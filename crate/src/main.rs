@@ -35,6 +35,21 @@ enum Command {
     Validate(ValidateArgs),
     /// Solve every instance in a folder and summarize the results.
     Eval(EvalArgs),
+    /// Train a policy network with REINFORCE and a greedy-rollout baseline.
+    Train(TrainArgs),
+}
+
+#[derive(Args)]
+struct TrainArgs {
+    /// The training configuration (TOML); see `configs/`.
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// The run folder: checkpoint, metrics, curves and the trained model go here.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the run in `--out` from its last checkpoint.
+    #[arg(long)]
+    resume: bool,
 }
 
 #[derive(Args)]
@@ -142,6 +157,7 @@ fn main() -> ExitCode {
         Command::Solve(args) => run_solve(args),
         Command::Validate(args) => run_validate(args),
         Command::Eval(args) => run_eval(args),
+        Command::Train(args) => run_train(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -397,5 +413,116 @@ fn run_eval(args: EvalArgs) -> Outcome {
             time.mean
         );
     }
+    Ok(())
+}
+
+/// The trainer's link to the terminal and the run folder.
+struct RunFolder {
+    dir: PathBuf,
+    started: Instant,
+}
+
+impl RunFolder {
+    fn write(&self, name: &str, bytes: &[u8]) -> Result<(), c2t::train::TrainError> {
+        let path = self.dir.join(name);
+        let temporary = self.dir.join(format!(".{name}.tmp"));
+        std::fs::write(&temporary, bytes)
+            .and_then(|()| std::fs::rename(&temporary, &path))
+            .map_err(|e| c2t::train::TrainError::Checkpoint(format!("{}: {e}", path.display())))
+    }
+}
+
+impl c2t::train::TrainObserver for RunFolder {
+    fn now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    fn batch_done(&mut self, p: c2t::train::BatchProgress) {
+        let elapsed = p.seconds.max(1e-9);
+        let rate = p.instances as f64 / elapsed;
+        let left = elapsed / p.batch as f64 * (p.batches - p.batch) as f64;
+        eprint!(
+            "\repoch {} batch {}/{} | {:.1} instances/s | sampled ATCR {:.2}% | loss {:+.5} | epoch done in {:.0}s   ",
+            p.epoch, p.batch, p.batches, rate, p.train_atcr, p.loss, left
+        );
+    }
+
+    fn epoch_done(
+        &mut self,
+        config: &c2t::train::TrainConfig,
+        state: &c2t::train::TrainState,
+        record: &c2t::train::EpochRecord,
+    ) -> Result<(), c2t::train::TrainError> {
+        eprintln!(
+            "\repoch {}: validation ATCR {:.3}% (baseline {:.3}%, p = {:.4}{}), train ATCR {:.3}%, {:.0}s{}",
+            record.epoch,
+            record.validation_atcr,
+            record.baseline_validation_atcr,
+            record.p_value,
+            if record.baseline_updated { ", baseline updated" } else { "" },
+            record.train_atcr,
+            record.seconds,
+            " ".repeat(20)
+        );
+        // The checkpoint first: everything else can be rebuilt from it.
+        self.write("checkpoint.c2tckpt", &c2t::train::checkpoint_bytes(config, state)?)?;
+        let metrics: String = state.history.iter().map(|r| serde_json::to_string(r).expect("records serialize") + "\n").collect();
+        self.write("metrics.jsonl", metrics.as_bytes())?;
+        let curve = |name, f: fn(&c2t::train::EpochRecord) -> f64| c2t::plot::Series {
+            name,
+            points: state.history.iter().map(|r| (r.epoch as f64, f(r))).collect(),
+        };
+        let svg = c2t::plot::line_chart(
+            "Training curves",
+            "epoch",
+            "ATCR (%)",
+            &[
+                curve("validation (policy)", |r| r.validation_atcr),
+                curve("validation (baseline)", |r| r.baseline_validation_atcr),
+                curve("train (sampled)", |r| r.train_atcr),
+            ],
+            false,
+        );
+        self.write("curves.svg", svg.as_bytes())?;
+        let mut metadata = std::collections::BTreeMap::new();
+        metadata.insert("variant".to_string(), config.variant.clone());
+        metadata.insert("epochs".to_string(), state.epoch.to_string());
+        metadata.insert("validation_atcr".to_string(), format!("{:.3}", record.validation_atcr));
+        let model = c2t::model::store::to_bytes(&config.policy_config()?, &state.baseline.clone(), metadata)?;
+        // The baseline is the best policy the t-test has accepted, so it is the model to use.
+        self.write("model.c2t", &model)
+    }
+}
+
+fn run_train(args: TrainArgs) -> Outcome {
+    std::fs::create_dir_all(&args.out).map_err(|e| Failure(format!("{}: {e}", args.out.display())))?;
+    let device = burn::prelude::Device::flex();
+    let checkpoint = args.out.join("checkpoint.c2tckpt");
+    let (config, state) = if args.resume {
+        let bytes = std::fs::read(&checkpoint).map_err(|e| Failure(format!("{}: {e}", checkpoint.display())))?;
+        let (saved, state) = c2t::train::restore(&bytes, &device).map_err(|e| Failure(format!("{}: {e}", checkpoint.display())))?;
+        if let Some(path) = &args.config {
+            let given = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
+                .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+            if given != saved {
+                return Err(Failure(format!("{}: differs from the configuration saved in the checkpoint", path.display())));
+            }
+        }
+        eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
+        (saved, state)
+    } else {
+        if checkpoint.exists() {
+            return Err(Failure(format!("{} already holds a run: pass --resume to continue it", args.out.display())));
+        }
+        let path = args.config.as_ref().expect("clap requires --config without --resume");
+        let config = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
+            .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+        write_atomic(&args.out.join("config.toml"), &config.to_toml())?;
+        let state = c2t::train::initial_state(&config, &device)?;
+        (config, state)
+    };
+    let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
+    let state = c2t::train::train(&config, state, &device, &mut folder)?;
+    eprintln!("trained {} epochs; the model is {}", state.epoch, args.out.join("model.c2t").display());
     Ok(())
 }

@@ -1,0 +1,537 @@
+//! REINFORCE with a greedy-rollout baseline (section IV.C), with checkpoints that resume
+//! exactly.
+//!
+//! Each batch: the policy samples an episode per instance (on an autodiff device), the
+//! baseline network decodes the same instances greedily, and the loss is
+//! `-mean((R - R_b) * log π(Π))` with `R` and `R_b` the episodes' completion rates (reward
+//! over total reward, so that sizes mix) and the baseline detached. Adam, gradients
+//! clipped by norm. After each epoch the policy is decoded greedily on a fixed validation
+//! set and copied into the baseline when a one-sided paired t-test says it is better
+//! (p below the configured level); the learning rate is multiplied by its decay.
+//!
+//! Everything random is derived from the seed, the epoch and the batch number (instances
+//! from the portable generator, sampling from the device generator reseeded per batch),
+//! so a run resumed from the checkpoint of epoch `e` repeats epoch `e + 1` exactly as an
+//! uninterrupted run would.
+//!
+//! This module does the work on values; reading the config file, writing checkpoints and
+//! logs, and the progress display belong to the caller, through [`TrainObserver`].
+
+use std::collections::BTreeMap;
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
+use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::prelude::*;
+use burn::tensor::Bytes;
+use serde::{Deserialize, Serialize};
+
+use crate::generator::{generate, GeneratorConfig, Structure};
+use crate::instance::Instance;
+use crate::mdp::EnvOptions;
+use crate::model::decode::{decode, DecodeError, Selection};
+use crate::model::store::{self, StoreError};
+use crate::model::{PolicyConfig, PolicyNetwork, Variant};
+use crate::rng::derive_seed;
+use crate::stats::student_t_cdf;
+
+/// One kind of training instance in the data mix.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DataSpec {
+    /// mixed, long-chain, convergent or divergent.
+    pub structure: String,
+    pub tasks: usize,
+    pub uavs: usize,
+    pub range: f64,
+    /// Relative share of the batches. Default 1.
+    #[serde(default = "one")]
+    pub weight: f64,
+}
+
+fn one() -> f64 {
+    1.0
+}
+
+/// A training configuration, read from TOML. The defaults are the paper's budget.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TrainConfig {
+    /// The network variant (c2t-ja, am-joint, no-cga, no-pha, no-ce).
+    #[serde(default = "default_variant")]
+    pub variant: String,
+    /// Overrides of the variant's network configuration (d_model, n_heads, ...).
+    #[serde(default)]
+    pub model: BTreeMap<String, toml::Value>,
+    #[serde(default = "default_seed")]
+    pub seed: u64,
+    #[serde(default = "default_epochs")]
+    pub epochs: usize,
+    #[serde(default = "default_instances")]
+    pub instances_per_epoch: usize,
+    #[serde(default = "default_batch")]
+    pub batch_size: usize,
+    #[serde(default = "default_validation")]
+    pub validation_instances: usize,
+    #[serde(default = "default_lr")]
+    pub learning_rate: f64,
+    #[serde(default = "default_decay")]
+    pub learning_rate_decay: f64,
+    #[serde(default = "default_clip")]
+    pub grad_clip_norm: f64,
+    /// The one-sided paired t-test level for baseline updates.
+    #[serde(default = "default_p")]
+    pub baseline_p_value: f64,
+    /// The data mix; each batch draws one spec by weight.
+    #[serde(default = "default_data")]
+    pub data: Vec<DataSpec>,
+}
+
+fn default_variant() -> String {
+    "c2t-ja".into()
+}
+fn default_seed() -> u64 {
+    126
+}
+fn default_epochs() -> usize {
+    150
+}
+fn default_instances() -> usize {
+    128_000
+}
+fn default_batch() -> usize {
+    512
+}
+fn default_validation() -> usize {
+    2048
+}
+fn default_lr() -> f64 {
+    1e-4
+}
+fn default_decay() -> f64 {
+    0.995
+}
+fn default_clip() -> f64 {
+    3.0
+}
+fn default_p() -> f64 {
+    0.05
+}
+fn default_data() -> Vec<DataSpec> {
+    vec![DataSpec { structure: "mixed".into(), tasks: 100, uavs: 4, range: 1.8, weight: 1.0 }]
+}
+
+/// Why training could not start or go on.
+#[derive(Debug, thiserror::Error)]
+pub enum TrainError {
+    #[error("training config: {0}")]
+    Config(String),
+    #[error(transparent)]
+    Decode(#[from] DecodeError),
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    #[error("checkpoint: {0}")]
+    Checkpoint(String),
+}
+
+impl TrainConfig {
+    /// Parses a TOML training configuration and checks it.
+    pub fn from_toml(text: &str) -> Result<Self, TrainError> {
+        let config: TrainConfig = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
+        config.policy_config()?;
+        config.generators()?;
+        let positive = [
+            ("epochs", config.epochs),
+            ("instances_per_epoch", config.instances_per_epoch),
+            ("batch_size", config.batch_size),
+            ("validation_instances", config.validation_instances),
+        ];
+        for (name, value) in positive {
+            if value == 0 {
+                return Err(TrainError::Config(format!("{name} must be at least 1")));
+            }
+        }
+        if !(config.learning_rate > 0.0 && config.learning_rate_decay > 0.0 && config.grad_clip_norm > 0.0) {
+            return Err(TrainError::Config("learning_rate, learning_rate_decay and grad_clip_norm must be positive".into()));
+        }
+        Ok(config)
+    }
+
+    /// Writes the configuration as TOML.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(self).expect("a training config always serializes")
+    }
+
+    /// The network configuration: the variant's, with the overrides applied.
+    pub fn policy_config(&self) -> Result<PolicyConfig, TrainError> {
+        let variant = Variant::parse(&self.variant).map_err(TrainError::Config)?;
+        let mut json = serde_json::to_value(PolicyConfig::variant(variant)).expect("configs serialize");
+        for (key, value) in &self.model {
+            let slot = json.get_mut(key).ok_or_else(|| TrainError::Config(format!("[model]: unknown field {key:?}")))?;
+            *slot = serde_json::to_value(value).map_err(|e| TrainError::Config(e.to_string()))?;
+        }
+        let config: PolicyConfig = serde_json::from_value(json).map_err(|e| TrainError::Config(format!("[model]: {e}")))?;
+        config.check().map_err(|e| TrainError::Config(format!("[model]: {e}")))?;
+        Ok(config)
+    }
+
+    fn generators(&self) -> Result<Vec<(GeneratorConfig, f64)>, TrainError> {
+        if self.data.is_empty() {
+            return Err(TrainError::Config("data: at least one [[data]] entry is needed".into()));
+        }
+        self.data
+            .iter()
+            .enumerate()
+            .map(|(i, spec)| {
+                let structure = Structure::parse(&spec.structure).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+                if !(spec.weight.is_finite() && spec.weight > 0.0) {
+                    return Err(TrainError::Config(format!("data[{i}].weight must be positive")));
+                }
+                let config = GeneratorConfig::new(structure, spec.tasks, spec.uavs, spec.range);
+                generate(&config, 0, 0).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+                Ok((config, spec.weight))
+            })
+            .collect()
+    }
+
+    /// Batches per epoch (the last one may be smaller).
+    pub fn batches_per_epoch(&self) -> usize {
+        self.instances_per_epoch.div_ceil(self.batch_size)
+    }
+}
+
+/// Everything that changes during training; a checkpoint stores exactly this.
+#[derive(Clone)]
+pub struct TrainState {
+    /// Epochs completed.
+    pub epoch: usize,
+    pub learning_rate: f64,
+    pub policy: PolicyNetwork,
+    pub baseline: PolicyNetwork,
+    pub optimizer: ModuleOptimizer,
+    /// The baseline's greedy completion rate on each validation instance.
+    pub baseline_validation: Vec<f64>,
+    /// Every epoch's record so far.
+    pub history: Vec<EpochRecord>,
+}
+
+/// What one epoch did; a line of the metrics log.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct EpochRecord {
+    pub epoch: usize,
+    pub learning_rate: f64,
+    /// Mean sampled completion rate on the training batches, in percent.
+    pub train_atcr: f64,
+    /// Mean greedy baseline completion rate on the training batches, in percent.
+    pub baseline_train_atcr: f64,
+    pub mean_loss: f64,
+    /// Mean gradient L2 norm before clipping.
+    pub mean_grad_norm: f64,
+    /// Greedy validation ATCR of the policy and of the baseline (before any update), in percent.
+    pub validation_atcr: f64,
+    pub baseline_validation_atcr: f64,
+    /// One-sided paired t-test p-value that the policy beats the baseline.
+    pub p_value: f64,
+    pub baseline_updated: bool,
+    pub instances: usize,
+    pub seconds: f64,
+}
+
+/// Progress of one batch, for a progress display.
+#[derive(Debug, Clone, Copy)]
+pub struct BatchProgress {
+    pub epoch: usize,
+    pub batch: usize,
+    pub batches: usize,
+    pub instances: usize,
+    pub train_atcr: f64,
+    pub loss: f64,
+    /// Seconds since the epoch began.
+    pub seconds: f64,
+}
+
+/// The caller's hooks: time, progress and where checkpoints go.
+pub trait TrainObserver {
+    /// Seconds since some fixed moment (the core keeps no clock).
+    fn now(&self) -> f64;
+    fn batch_done(&mut self, progress: BatchProgress);
+    /// Called after every epoch with the new state; the caller writes the checkpoint.
+    fn epoch_done(&mut self, config: &TrainConfig, state: &TrainState, record: &EpochRecord) -> Result<(), TrainError>;
+}
+
+fn completion_rates(instances: &[Instance], rewards: impl Iterator<Item = f64>) -> Vec<f64> {
+    instances
+        .iter()
+        .zip(rewards)
+        .map(|(instance, reward)| {
+            let total = instance.total_reward();
+            if total > 0.0 { reward / total } else { 0.0 }
+        })
+        .collect()
+}
+
+/// The validation set: fixed by the seed, drawn from the data mix like the training data.
+pub fn validation_set(config: &TrainConfig) -> Result<Vec<Instance>, TrainError> {
+    let generators = config.generators()?;
+    let seed = derive_seed(config.seed, u64::MAX);
+    (0..config.validation_instances)
+        .map(|i| {
+            let (generator, _) = &generators[i % generators.len()];
+            generate(generator, seed, i as u64).map_err(|e| TrainError::Config(e.to_string()))
+        })
+        .collect()
+}
+
+/// The instances of batch `batch` of epoch `epoch`.
+pub fn training_batch(config: &TrainConfig, epoch: usize, batch: usize) -> Result<Vec<Instance>, TrainError> {
+    let generators = config.generators()?;
+    let total: f64 = generators.iter().map(|(_, w)| w).sum();
+    let stream = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64);
+    let mut draw = crate::rng::Rng::seed_from(stream);
+    let mut target = draw.next_f64() * total;
+    let mut chosen = &generators[0].0;
+    for (generator, weight) in &generators {
+        chosen = generator;
+        if target < *weight {
+            break;
+        }
+        target -= weight;
+    }
+    let start = batch * config.batch_size;
+    let size = config.batch_size.min(config.instances_per_epoch - start);
+    (0..size).map(|i| generate(chosen, stream, i as u64).map_err(|e| TrainError::Config(e.to_string()))).collect()
+}
+
+/// Greedy completion rates of a network on instances, decoded in chunks of `chunk`.
+pub fn greedy_rates(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[Instance],
+    chunk: usize,
+    device: &Device,
+) -> Result<Vec<f64>, TrainError> {
+    let mut rates = Vec::with_capacity(instances.len());
+    for part in instances.chunks(chunk.max(1)) {
+        let refs: Vec<&Instance> = part.iter().collect();
+        let decoded = decode(network, config, &refs, EnvOptions::default(), Selection::Greedy, false, device)?;
+        rates.extend(completion_rates(part, decoded.rollouts.iter().map(|r| r.reward)));
+    }
+    Ok(rates)
+}
+
+/// One-sided paired t-test: the p-value of "a is better than b on average".
+pub fn paired_t_test_greater(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return 1.0;
+    }
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let mean = d.iter().sum::<f64>() / n as f64;
+    let var = d.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64;
+    if var == 0.0 {
+        return if mean > 0.0 { 0.0 } else { 1.0 };
+    }
+    let t = mean / (var / n as f64).sqrt();
+    1.0 - student_t_cdf(t, (n - 1) as f64)
+}
+
+/// A frozen copy of a network for greedy decoding: no autodiff, and BatchNorm running
+/// statistics of its own. `clone` and `fork` would share the running statistics with the
+/// original, so a baseline made that way would keep drifting with the policy; `valid`
+/// first folds every pending update into them (a plain read may lag one update behind)
+/// and then gives the copy its own.
+pub fn frozen_copy(network: &PolicyNetwork) -> PolicyNetwork {
+    network.valid()
+}
+
+fn optimizer(config: &TrainConfig) -> ModuleOptimizer {
+    AdamConfig::new().with_grad_clipping(Some(GradientClippingConfig::Norm(config.grad_clip_norm as f32))).init()
+}
+
+/// The starting state: a fresh policy (seeded), the baseline a copy of it.
+pub fn initial_state(config: &TrainConfig, device: &Device) -> Result<TrainState, TrainError> {
+    let policy_config = config.policy_config()?;
+    device.seed(config.seed);
+    let training = device.clone().autodiff();
+    let policy = policy_config.init(&training).map_err(TrainError::Config)?;
+    let baseline = frozen_copy(&policy);
+    let validation = validation_set(config)?;
+    let chunk = config.batch_size;
+    let baseline_validation = greedy_rates(&baseline, &policy_config, &validation, chunk, &device.clone().without_autodiff())?;
+    Ok(TrainState {
+        epoch: 0,
+        learning_rate: config.learning_rate,
+        policy,
+        baseline,
+        optimizer: optimizer(config),
+        baseline_validation,
+        history: Vec::new(),
+    })
+}
+
+/// Sums the squared gradients of every float parameter.
+struct GradNorm<'a> {
+    grads: &'a GradientsParams,
+    sum: f64,
+}
+
+impl ModuleVisitor for GradNorm<'_> {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        if let Some(grad) = self.grads.get::<D>(param.id) {
+            let squared: f32 = grad.square().sum().into_scalar();
+            self.sum += squared as f64;
+        }
+    }
+}
+
+/// Runs the epochs from `state.epoch` to `config.epochs`.
+pub fn train(
+    config: &TrainConfig,
+    mut state: TrainState,
+    device: &Device,
+    observer: &mut dyn TrainObserver,
+) -> Result<TrainState, TrainError> {
+    let policy_config = config.policy_config()?;
+    let training = device.clone().autodiff();
+    let inference = device.clone().without_autodiff();
+    let validation = validation_set(config)?;
+    let batches = config.batches_per_epoch();
+    while state.epoch < config.epochs {
+        let epoch = state.epoch + 1;
+        let started = observer.now();
+        let (mut sampled_sum, mut baseline_sum, mut loss_sum, mut norm_sum, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
+        for batch in 0..batches {
+            let instances = training_batch(config, epoch, batch)?;
+            let refs: Vec<&Instance> = instances.iter().collect();
+            training.seed(derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63));
+            let sampled = decode(&state.policy, &policy_config, &refs, EnvOptions::default(), Selection::Sample, false, &training)?;
+            let greedy = decode(&state.baseline, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &inference)?;
+            let r = completion_rates(&instances, sampled.rollouts.iter().map(|x| x.reward));
+            let rb = completion_rates(&instances, greedy.rollouts.iter().map(|x| x.reward));
+            let advantage: Vec<f32> = r.iter().zip(&rb).map(|(a, b)| (a - b) as f32).collect();
+            let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [instances.len()]), &training);
+            let loss = advantage.mul(sampled.log_probs).neg().mean();
+            let loss_value: f32 = loss.clone().detach().into_scalar();
+            let grads = GradientsParams::from_grads(loss.backward(), &state.policy);
+            let mut norm = GradNorm { grads: &grads, sum: 0.0 };
+            state.policy.visit(&mut norm);
+            let norm = norm.sum.sqrt();
+            state.policy = state.optimizer.step(state.learning_rate, state.policy, grads);
+            let n = instances.len();
+            sampled_sum += r.iter().sum::<f64>();
+            baseline_sum += rb.iter().sum::<f64>();
+            loss_sum += loss_value as f64 * n as f64;
+            norm_sum += norm * n as f64;
+            count += n;
+            observer.batch_done(BatchProgress {
+                epoch,
+                batch: batch + 1,
+                batches,
+                instances: count,
+                train_atcr: 100.0 * r.iter().sum::<f64>() / n as f64,
+                loss: loss_value as f64,
+                seconds: observer.now() - started,
+            });
+        }
+        let evaluated = frozen_copy(&state.policy);
+        let policy_validation = greedy_rates(&evaluated, &policy_config, &validation, config.batch_size, &inference)?;
+        let p_value = paired_t_test_greater(&policy_validation, &state.baseline_validation);
+        let mean = |v: &[f64]| 100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64;
+        let record = EpochRecord {
+            epoch,
+            learning_rate: state.learning_rate,
+            train_atcr: 100.0 * sampled_sum / count as f64,
+            baseline_train_atcr: 100.0 * baseline_sum / count as f64,
+            mean_loss: loss_sum / count as f64,
+            mean_grad_norm: norm_sum / count as f64,
+            validation_atcr: mean(&policy_validation),
+            baseline_validation_atcr: mean(&state.baseline_validation),
+            p_value,
+            baseline_updated: p_value < config.baseline_p_value,
+            instances: count,
+            seconds: observer.now() - started,
+        };
+        if record.baseline_updated {
+            state.baseline = evaluated;
+            state.baseline_validation = policy_validation;
+        }
+        state.learning_rate *= config.learning_rate_decay;
+        state.epoch = epoch;
+        state.history.push(record.clone());
+        observer.epoch_done(config, &state, &record)?;
+    }
+    Ok(state)
+}
+
+/// The JSON part of a checkpoint.
+#[derive(Debug, Serialize, Deserialize)]
+struct CheckpointHeader {
+    format: String,
+    config: TrainConfig,
+    epoch: usize,
+    learning_rate: f64,
+    baseline_validation: Vec<f64>,
+    history: Vec<EpochRecord>,
+    /// Byte lengths of the policy, baseline and optimizer blobs that follow.
+    lengths: [usize; 3],
+}
+
+const CHECKPOINT_FORMAT: &str = "c2t-checkpoint/1";
+
+/// Serializes a training state with its config: a u32 header length, the JSON header,
+/// then the policy and baseline model files and the optimizer record.
+pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<u8>, TrainError> {
+    let policy_config = config.policy_config()?;
+    // Saved through a frozen copy, so that pending BatchNorm updates are folded in first.
+    let policy = store::to_bytes(&policy_config, &frozen_copy(&state.policy), BTreeMap::new())?;
+    let baseline = store::to_bytes(&policy_config, &state.baseline, BTreeMap::new())?;
+    let optimizer = state.optimizer.into_bytes().map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    let header = CheckpointHeader {
+        format: CHECKPOINT_FORMAT.into(),
+        config: config.clone(),
+        epoch: state.epoch,
+        learning_rate: state.learning_rate,
+        baseline_validation: state.baseline_validation.clone(),
+        history: state.history.clone(),
+        lengths: [policy.len(), baseline.len(), optimizer.len()],
+    };
+    let header = serde_json::to_vec(&header).map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    let mut bytes = (header.len() as u32).to_le_bytes().to_vec();
+    bytes.extend_from_slice(&header);
+    bytes.extend_from_slice(&policy);
+    bytes.extend_from_slice(&baseline);
+    bytes.extend_from_slice(&optimizer);
+    Ok(bytes)
+}
+
+/// Restores a training state (and its config) from [`checkpoint_bytes`].
+pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState), TrainError> {
+    let bad = |what: &str| TrainError::Checkpoint(what.to_string());
+    let (length, rest) = bytes.split_at_checked(4).ok_or_else(|| bad("truncated"))?;
+    let length = u32::from_le_bytes(length.try_into().expect("four bytes")) as usize;
+    let (header, rest) = rest.split_at_checked(length).ok_or_else(|| bad("truncated header"))?;
+    let header: CheckpointHeader = serde_json::from_slice(header).map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    if header.format != CHECKPOINT_FORMAT {
+        return Err(bad("not a c2t checkpoint"));
+    }
+    let [a, b, c] = header.lengths;
+    if rest.len() != a + b + c {
+        return Err(bad("the blobs do not match their recorded lengths"));
+    }
+    let training = device.clone().autodiff();
+    let (_, policy) = store::from_bytes(&rest[..a], &training)?;
+    let (_, baseline) = store::from_bytes(&rest[a..a + b], &device.clone().without_autodiff())?;
+    let optimizer = optimizer(&header.config)
+        .from_bytes(Bytes::from_bytes_vec(rest[a + b..].to_vec()))
+        .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    let state = TrainState {
+        epoch: header.epoch,
+        learning_rate: header.learning_rate,
+        policy,
+        baseline,
+        optimizer,
+        baseline_validation: header.baseline_validation,
+        history: header.history,
+    };
+    Ok((header.config, state))
+}

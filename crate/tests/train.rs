@@ -1,0 +1,142 @@
+//! Training as a user runs it: `c2t train`, killed at any moment and resumed, reaches the
+//! same state as a run that was never interrupted.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+use std::time::{Duration, Instant};
+
+use burn::prelude::*;
+use c2t::model::decode::{decode, Selection};
+use c2t::model::store::from_bytes;
+use c2t::train::{paired_t_test_greater, TrainConfig};
+use c2t::{generate, EnvOptions, GeneratorConfig, Instance, Structure};
+
+const CONFIG: &str = r#"
+variant = "c2t-ja"
+seed = 3
+epochs = 4
+instances_per_epoch = 48
+batch_size = 8
+validation_instances = 8
+
+[model]
+d_model = 16
+n_heads = 2
+d_ff = 32
+n_layers = 1
+
+[[data]]
+structure = "mixed"
+tasks = 12
+uavs = 2
+range = 1.8
+
+[[data]]
+structure = "long-chain"
+tasks = 10
+uavs = 3
+range = 2.0
+weight = 0.5
+"#;
+
+fn scratch(name: &str) -> PathBuf {
+    let dir = std::env::temp_dir().join(format!("c2t-train-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    std::fs::create_dir_all(&dir).unwrap();
+    dir
+}
+
+fn train(out: &Path, config: &Path, resume: bool) -> std::process::Child {
+    let mut command = Command::new(env!("CARGO_BIN_EXE_c2t"));
+    command.args(["train", "--out", out.to_str().unwrap(), "--config", config.to_str().unwrap()]);
+    if resume {
+        command.arg("--resume");
+    }
+    command.stderr(std::process::Stdio::null()).spawn().unwrap()
+}
+
+/// The run's history without wall times, and the model's greedy behaviour on fixed
+/// instances: what must not depend on interruptions.
+fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
+    let history = std::fs::read_to_string(out.join("metrics.jsonl"))
+        .unwrap()
+        .lines()
+        .map(|line| {
+            let mut record: serde_json::Value = serde_json::from_str(line).unwrap();
+            record.as_object_mut().unwrap().remove("seconds");
+            record
+        })
+        .collect();
+    let device = Device::flex();
+    let checkpoint = std::fs::read(out.join("checkpoint.c2tckpt")).unwrap();
+    let (config, state) = c2t::train::restore(&checkpoint, &device).unwrap();
+    let policy = state.policy.fork(&device);
+    let instances: Vec<Instance> =
+        (0..4).map(|i| generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 99, i).unwrap()).collect();
+    let refs: Vec<&Instance> = instances.iter().collect();
+    let decoded = decode(&policy, &config.policy_config().unwrap(), &refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap();
+    let plans = decoded.rollouts.iter().map(|r| r.plan.clone()).collect();
+    (history, plans, decoded.log_probs.try_into_vec_as().unwrap())
+}
+
+#[test]
+fn a_run_killed_mid_epoch_and_resumed_matches_an_uninterrupted_one() {
+    let dir = scratch("kill");
+    let config = dir.join("config.toml");
+    std::fs::write(&config, CONFIG).unwrap();
+
+    let whole = dir.join("whole");
+    assert!(train(&whole, &config, false).wait().unwrap().success());
+
+    // Kill the second run as soon as its first checkpoint lands, so that it dies inside
+    // a later epoch, then resume it (twice if the kill came before the first checkpoint).
+    let broken = dir.join("broken");
+    let mut child = train(&broken, &config, false);
+    let started = Instant::now();
+    while !broken.join("checkpoint.c2tckpt").exists() && started.elapsed() < Duration::from_secs(120) {
+        std::thread::sleep(Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let resumed = train(&broken, &config, true).wait().unwrap();
+    assert!(resumed.success());
+
+    assert_eq!(outcome(&whole), outcome(&broken));
+    let model = std::fs::read(broken.join("model.c2t")).unwrap();
+    assert!(from_bytes(&model, &Device::flex()).is_ok());
+    assert!(broken.join("curves.svg").is_file());
+}
+
+#[test]
+fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
+    let dir = scratch("guard");
+    let config = dir.join("config.toml");
+    std::fs::write(&config, CONFIG.replace("epochs = 4", "epochs = 1")).unwrap();
+    let out = dir.join("run");
+    assert!(train(&out, &config, false).wait().unwrap().success());
+    let again = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", out.to_str().unwrap(), "--config", config.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!again.status.success());
+    assert!(String::from_utf8_lossy(&again.stderr).contains("pass --resume"));
+
+    let bad = TrainConfig::from_toml("epochs = 0").unwrap_err().to_string();
+    assert!(bad.contains("epochs must be at least 1"), "{bad}");
+    let bad = TrainConfig::from_toml("[model]\nwidth = 3").unwrap_err().to_string();
+    assert!(bad.contains("unknown field \"width\""), "{bad}");
+    let bad = TrainConfig::from_toml("[[data]]\nstructure = \"spiral\"\ntasks = 5\nuavs = 1\nrange = 1.0").unwrap_err().to_string();
+    assert!(bad.contains("data[0]: unknown structure"), "{bad}");
+    let bad = TrainConfig::from_toml("variant = \"gpt\"").unwrap_err().to_string();
+    assert!(bad.contains("unknown model variant"), "{bad}");
+    assert!(TrainConfig::from_toml("").unwrap() == TrainConfig::from_toml(&TrainConfig::from_toml("").unwrap().to_toml()).unwrap());
+}
+
+#[test]
+fn the_paired_t_test_is_one_sided() {
+    let base = [0.5, 0.6, 0.55, 0.52, 0.58, 0.61];
+    let better: Vec<f64> = base.iter().enumerate().map(|(i, x)| x + 0.02 + 0.001 * i as f64).collect();
+    assert!(paired_t_test_greater(&better, &base) < 0.01);
+    assert!(paired_t_test_greater(&base, &better) > 0.99);
+    assert_eq!(paired_t_test_greater(&base, &base), 1.0);
+}
