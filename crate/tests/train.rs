@@ -121,6 +121,33 @@ fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
     assert!(!again.status.success());
     assert!(String::from_utf8_lossy(&again.stderr).contains("pass --resume"));
 
+    // The trained model plans through the command line like any solver.
+    let instances = dir.join("instances");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["generate", "--tasks", "12", "--uavs", "2", "--count", "3", "--out", instances.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(status.status.success());
+    let model = out.join("model.c2t");
+    let eval = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["eval", instances.to_str().unwrap(), "--solver", "model", "--model", model.to_str().unwrap(), "--samples", "2", "--symmetries"])
+        .output()
+        .unwrap();
+    assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
+    assert!(String::from_utf8_lossy(&eval.stdout).contains("model on 3 instances"));
+    let missing = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["eval", instances.to_str().unwrap(), "--solver", "model"])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("--solver model needs --model FILE"));
+    let garbage = dir.join("garbage.c2t");
+    std::fs::write(&garbage, b"nope").unwrap();
+    let bad_model = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["eval", instances.to_str().unwrap(), "--solver", "model", "--model", garbage.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(String::from_utf8_lossy(&bad_model.stderr).contains("not a c2t model file"));
+
     let bad = TrainConfig::from_toml("epochs = 0").unwrap_err().to_string();
     assert!(bad.contains("epochs must be at least 1"), "{bad}");
     let bad = TrainConfig::from_toml("[model]\nwidth = 3").unwrap_err().to_string();
