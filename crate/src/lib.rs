@@ -8,6 +8,7 @@
 //! so that the command-line tool, the browser build and the tests share it unchanged.
 //! See `ARCHITECTURE.md` at the repository root for the map.
 
+pub mod bench;
 pub mod causal;
 pub mod generator;
 pub mod instance;
@@ -24,6 +25,15 @@ pub mod stats;
 #[cfg(feature = "model")]
 pub mod train;
 pub mod validate;
+
+/// Finds the element of `all` whose `name` is `text`, or says which names there are. The
+/// enums named on the command line (solvers, model variants) share it.
+pub(crate) fn parse_name<T: Copy>(text: &str, all: &[T], name: impl Fn(T) -> &'static str, what: &str) -> Result<T, String> {
+    all.iter().copied().find(|&t| name(t) == text).ok_or_else(|| {
+        let names: Vec<&str> = all.iter().map(|&t| name(t)).collect();
+        format!("unknown {what} {text:?}: expected one of {}", names.join(", "))
+    })
+}
 
 pub use generator::{generate, GeneratorConfig, Preset, Structure, PRESETS};
 pub use instance::{Instance, InstanceError, Task, Uav, BASE};

@@ -37,6 +37,29 @@ enum Command {
     Eval(EvalArgs),
     /// Train a policy network with REINFORCE and a greedy-rollout baseline.
     Train(TrainArgs),
+    /// Compare solvers on generated instance families, in the paper's table layout.
+    Bench(BenchArgs),
+}
+
+#[derive(Args)]
+struct BenchArgs {
+    /// An instance family: a preset (T100U4, T120U4-long-chain, ...) or
+    /// T<m>U<n>[-<structure>][@<range>]. Repeat for several.
+    #[arg(long = "family", required = true)]
+    families: Vec<String>,
+    /// A method: [LABEL=]greedy | random | model:FILE, optionally followed by ,samples=N and
+    /// ,symmetries for models. Repeat for several.
+    #[arg(long = "solver", required = true)]
+    solvers: Vec<String>,
+    /// Instances per family.
+    #[arg(long, default_value_t = 100)]
+    count: u64,
+    /// Seed of the instances (each family draws instances 0..count of this seed).
+    #[arg(long, default_value_t = 2026)]
+    seed: u64,
+    /// Print JSON instead of Markdown.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(Args)]
@@ -158,6 +181,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => run_validate(args),
         Command::Eval(args) => run_eval(args),
         Command::Train(args) => run_train(args),
+        Command::Bench(args) => run_bench(args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
@@ -524,5 +548,79 @@ fn run_train(args: TrainArgs) -> Outcome {
     let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
     let state = c2t::train::train(&config, state, &device, &mut folder)?;
     eprintln!("trained {} epochs; the model is {}", state.epoch, args.out.join("model.c2t").display());
+    Ok(())
+}
+
+/// A `--solver` of `c2t bench`: its label and the solver.
+fn bench_solver(spec: &str) -> Result<(String, Solver), Failure> {
+    let (label, rest) = match spec.split_once('=') {
+        Some((label, rest)) if !label.contains([':', ',']) => (Some(label.to_string()), rest),
+        _ => (None, spec),
+    };
+    let mut parts = rest.split(',');
+    let kind = parts.next().unwrap_or_default();
+    let mut options = InferenceOptions::default();
+    for option in parts {
+        match option.split_once('=') {
+            Some(("samples", n)) => {
+                options.samples = n.parse().map_err(|_| Failure(format!("--solver {spec}: samples must be a number")))?
+            }
+            None if option == "symmetries" => options.symmetries = true,
+            _ => return Err(Failure(format!("--solver {spec}: unknown option {option:?}"))),
+        }
+    }
+    let solver = match kind.split_once(':') {
+        Some(("model", path)) => Solver::Model(Box::new(load_model(Path::new(path))?), options),
+        _ if options != InferenceOptions::default() => {
+            return Err(Failure(format!("--solver {spec}: samples and symmetries go with model:FILE")))
+        }
+        _ => match SolverName::parse(kind).map_err(Failure)? {
+            SolverName::Greedy => Solver::Greedy,
+            SolverName::Random => Solver::Random(0),
+            SolverName::Model => return Err(Failure(format!("--solver {spec}: write model:FILE"))),
+        },
+    };
+    Ok((label.unwrap_or_else(|| spec.to_string()), solver))
+}
+
+fn run_bench(args: BenchArgs) -> Outcome {
+    let families = args.families.iter().map(|f| c2t::bench::Family::parse(f)).collect::<Result<Vec<_>, _>>()?;
+    let solvers = args.solvers.iter().map(|s| bench_solver(s)).collect::<Result<Vec<_>, _>>()?;
+    let mut rows = Vec::new();
+    for family in &families {
+        let instances = (0..args.count).map(|i| generate(&family.config, args.seed, i)).collect::<Result<Vec<_>, _>>()?;
+        for (label, solver) in &solvers {
+            let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
+            for (i, instance) in instances.iter().enumerate() {
+                let solver = match solver {
+                    Solver::Random(_) => Solver::Random(derive_seed(args.seed, i as u64)),
+                    other => other.clone(),
+                };
+                let start = Instant::now();
+                let outcome = solve(instance, EnvOptions::default(), &solver)?;
+                seconds.push(start.elapsed().as_secs_f64());
+                let report = validate(instance, &outcome.plan);
+                if !report.is_valid() {
+                    return Err(Failure(format!("{}: {label} produced an invalid plan: {}", instance.name(), report.violations[0])));
+                }
+                atcr.push(report.metrics.atcr);
+            }
+            eprintln!("{}: {label}: ATCR {}", family.name, Summary::of(&atcr));
+            rows.push(c2t::bench::BenchRow {
+                family: family.name.clone(),
+                method: label.clone(),
+                atcr: Summary::of(&atcr),
+                seconds: Summary::of(&seconds),
+                gap: 0.0,
+            });
+        }
+    }
+    c2t::bench::fill_gaps(&mut rows);
+    if args.json {
+        let out = serde_json::json!({ "count": args.count, "seed": args.seed, "rows": rows });
+        println!("{}", serde_json::to_string_pretty(&out)?);
+    } else {
+        print!("{}", c2t::bench::markdown(&rows));
+    }
     Ok(())
 }

@@ -34,10 +34,7 @@ impl SolverName {
 
     /// Parses a solver name.
     pub fn parse(text: &str) -> Result<Self, String> {
-        Self::ALL.into_iter().find(|s| s.name() == text).ok_or_else(|| {
-            let names: Vec<&str> = Self::ALL.iter().map(|s| s.name()).collect();
-            format!("unknown solver {text:?}: expected one of {}", names.join(", "))
-        })
+        crate::parse_name(text, &Self::ALL, Self::name, "solver")
     }
 }
 

@@ -127,3 +127,19 @@ fn presets_are_listed() {
         assert!(stdout(&out).contains(name), "{name}");
     }
 }
+
+#[test]
+fn bench_prints_the_papers_table_layout() {
+    let out = c2t(&["bench", "--family", "T20U2", "--family", "T15U2-divergent", "--solver", "greedy", "--solver", "rnd=random", "--count", "5"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let table = stdout(&out);
+    assert!(table.starts_with("| Instance | Method | ATCR (%) | Time (s) | Gap (%) |"), "{table}");
+    assert!(table.contains("| T20U2 | greedy |") && table.contains("|  | rnd |") && table.contains("| T15U2-divergent |"), "{table}");
+    let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy", "--count", "3", "--json"]);
+    let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    assert_eq!(json["rows"][0]["gap"], 0.0);
+    let out = c2t(&["bench", "--family", "T20", "--solver", "greedy"]);
+    assert!(stderr(&out).contains("family \"T20\""), "{}", stderr(&out));
+    let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy,samples=3"]);
+    assert!(stderr(&out).contains("samples and symmetries go with model:FILE"), "{}", stderr(&out));
+}

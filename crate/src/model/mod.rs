@@ -57,10 +57,7 @@ impl Variant {
     }
 
     pub fn parse(text: &str) -> Result<Self, String> {
-        Self::ALL.into_iter().find(|v| v.name() == text).ok_or_else(|| {
-            let names: Vec<&str> = Self::ALL.iter().map(|v| v.name()).collect();
-            format!("unknown model variant {text:?}: expected one of {}", names.join(", "))
-        })
+        crate::parse_name(text, &Self::ALL, Self::name, "model variant")
     }
 }
 
