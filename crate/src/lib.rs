@@ -20,6 +20,7 @@ pub mod plan;
 pub mod plot;
 pub mod policy;
 pub mod rng;
+pub mod search;
 pub mod solve;
 pub mod stats;
 #[cfg(feature = "model")]
@@ -43,6 +44,6 @@ pub use plan::{Plan, PlanError, Trace};
 pub use policy::{rollout, GreedyPolicy, Policy, RandomPolicy, Rollout};
 #[cfg(feature = "model")]
 pub use solve::LoadedModel;
-pub use solve::{solve, SolveError, Solver, SolverName};
+pub use solve::{solve, solve_with_stop, SolveError, Solver, SolverName};
 pub use stats::Summary;
 pub use validate::{validate, Metrics, Report, Violation};

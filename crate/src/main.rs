@@ -12,7 +12,7 @@ use c2t::generator::DependencyStats;
 use c2t::rng::derive_seed;
 use c2t::model::decode::InferenceOptions;
 use c2t::{
-    generate, solve, validate, EnvOptions, GeneratorConfig, Instance, LoadedModel, Plan, Preset, Solver, SolverName,
+    generate, solve_with_stop, validate, EnvOptions, GeneratorConfig, Instance, LoadedModel, Plan, Preset, Solver, SolverName,
     Structure, Summary,
 };
 
@@ -47,8 +47,9 @@ struct BenchArgs {
     /// T<m>U<n>[-<structure>][@<range>]. Repeat for several.
     #[arg(long = "family", required = true)]
     families: Vec<String>,
-    /// A method: [LABEL=]greedy | random | model:FILE, optionally followed by ,samples=N and
-    /// ,symmetries for models. Repeat for several.
+    /// A method: [LABEL=]greedy | random | search | model:FILE; a model may take
+    /// ,samples=N and ,symmetries, the search ,time=SECONDS and ,iterations=N. Repeat for
+    /// several.
     #[arg(long = "solver", required = true)]
     solvers: Vec<String>,
     /// Instances per family.
@@ -117,6 +118,15 @@ struct SolverArgs {
     /// With `--solver model`: decode all 8 symmetries of the square and keep the best plan.
     #[arg(long)]
     symmetries: bool,
+    /// With `--solver search`: stop after this many seconds (the best plan so far is kept).
+    #[arg(long)]
+    time_limit: Option<f64>,
+    /// With `--solver search`: stop after this many iterations.
+    #[arg(long, default_value_t = 2000)]
+    iterations: usize,
+    /// With `--solver search`: start from this plan (a model's, say) instead of the greedy one.
+    #[arg(long)]
+    warm_start: Option<PathBuf>,
     /// Seed of randomized solvers.
     #[arg(long, default_value_t = 0)]
     seed: u64,
@@ -232,6 +242,24 @@ fn env_options(radius: Option<f64>) -> Result<EnvOptions, Failure> {
     }
 }
 
+/// The search's stop rule: a time limit if one is given, and a progress line on standard
+/// error every two seconds when `verbose`.
+fn stopwatch(limit: Option<f64>, verbose: bool) -> impl FnMut(c2t::search::SearchProgress) -> bool {
+    let start = Instant::now();
+    let mut last_report = 0.0;
+    move |progress| {
+        let elapsed = start.elapsed().as_secs_f64();
+        if verbose && elapsed - last_report >= 2.0 {
+            last_report = elapsed;
+            eprintln!(
+                "search: {:.0}s, iteration {}, best reward {}, current {}",
+                elapsed, progress.iteration, progress.best_reward, progress.current_reward
+            );
+        }
+        limit.is_none_or(|l| elapsed < l)
+    }
+}
+
 /// Loads a model file onto the CPU backend.
 fn load_model(path: &Path) -> Result<LoadedModel, Failure> {
     let bytes = std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
@@ -247,9 +275,26 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
     if name != SolverName::Model && (args.model.is_some() || args.samples > 0 || args.symmetries) {
         return Err(Failure("--model, --samples and --symmetries go with --solver model".into()));
     }
+    if name != SolverName::Search && (args.time_limit.is_some() || args.warm_start.is_some()) {
+        return Err(Failure("--time-limit and --warm-start go with --solver search".into()));
+    }
     Ok(match name {
         SolverName::Greedy => Solver::Greedy,
         SolverName::Random => Solver::Random(seed),
+        SolverName::Search => {
+            let warm = match &args.warm_start {
+                Some(path) => {
+                    let text = read_input(&path.to_string_lossy())?;
+                    Some(Plan::from_plan_or_trace_json(&text).map_err(|e| Failure(format!("{}: {e}", path.display())))?)
+                }
+                None => None,
+            };
+            if args.time_limit.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+                return Err(Failure("--time-limit must be a positive number of seconds".into()));
+            }
+            let options = c2t::search::SearchOptions { iterations: args.iterations, seed, ..Default::default() };
+            Solver::Search(options, warm)
+        }
         SolverName::Model => {
             let model = model.ok_or_else(|| Failure("--solver model needs --model FILE".into()))?;
             let options = InferenceOptions { samples: args.samples, symmetries: args.symmetries };
@@ -338,7 +383,13 @@ fn run_solve(args: SolveArgs) -> Outcome {
     let solver = build_solver(&args.solver, args.solver.seed, model.as_ref())?;
     let solver_name = solver.name();
     let options = env_options(args.solver.perception_radius)?;
-    let outcome = solve(&instance, options, &solver)?;
+    if let Solver::Search(_, Some(warm)) = &solver {
+        let report = validate(&instance, warm);
+        if !report.is_valid() {
+            return Err(Failure(format!("--warm-start: the plan is not valid for this instance: {}", report.violations[0])));
+        }
+    }
+    let outcome = solve_with_stop(&instance, options, &solver, &mut stopwatch(args.solver.time_limit, true))?;
     let report = validate(&instance, &outcome.plan);
     if !report.is_valid() {
         // Never hand out a plan that breaks the rules; this would be a bug in a solver.
@@ -407,7 +458,7 @@ fn run_eval(args: EvalArgs) -> Outcome {
         let instance = read_instance(&file.to_string_lossy())?;
         let solver = build_solver(&args.solver, derive_seed(args.solver.seed, i as u64), model.as_ref())?;
         let start = Instant::now();
-        let outcome = solve(&instance, options, &solver)?;
+        let outcome = solve_with_stop(&instance, options, &solver, &mut stopwatch(args.solver.time_limit, false))?;
         seconds.push(start.elapsed().as_secs_f64());
         let report = validate(&instance, &outcome.plan);
         if !report.is_valid() {
@@ -551,8 +602,8 @@ fn run_train(args: TrainArgs) -> Outcome {
     Ok(())
 }
 
-/// A `--solver` of `c2t bench`: its label and the solver.
-fn bench_solver(spec: &str) -> Result<(String, Solver), Failure> {
+/// A `--solver` of `c2t bench`: its label, the solver, and a time limit for the search.
+fn bench_solver(spec: &str) -> Result<(String, Solver, Option<f64>), Failure> {
     let (label, rest) = match spec.split_once('=') {
         Some((label, rest)) if !label.contains([':', ',']) => (Some(label.to_string()), rest),
         _ => (None, spec),
@@ -560,10 +611,19 @@ fn bench_solver(spec: &str) -> Result<(String, Solver), Failure> {
     let mut parts = rest.split(',');
     let kind = parts.next().unwrap_or_default();
     let mut options = InferenceOptions::default();
+    let mut search = c2t::search::SearchOptions::default();
+    let mut time_limit = None;
+    let number = |n: &str| n.parse::<f64>().ok().filter(|x| x.is_finite() && *x > 0.0);
     for option in parts {
         match option.split_once('=') {
             Some(("samples", n)) => {
                 options.samples = n.parse().map_err(|_| Failure(format!("--solver {spec}: samples must be a number")))?
+            }
+            Some(("time", t)) if kind == "search" => {
+                time_limit = Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: time must be positive seconds")))?)
+            }
+            Some(("iterations", n)) if kind == "search" => {
+                search.iterations = n.parse().map_err(|_| Failure(format!("--solver {spec}: iterations must be a number")))?
             }
             None if option == "symmetries" => options.symmetries = true,
             _ => return Err(Failure(format!("--solver {spec}: unknown option {option:?}"))),
@@ -578,9 +638,10 @@ fn bench_solver(spec: &str) -> Result<(String, Solver), Failure> {
             SolverName::Greedy => Solver::Greedy,
             SolverName::Random => Solver::Random(0),
             SolverName::Model => return Err(Failure(format!("--solver {spec}: write model:FILE"))),
+            SolverName::Search => Solver::Search(search, None),
         },
     };
-    Ok((label.unwrap_or_else(|| spec.to_string()), solver))
+    Ok((label.unwrap_or_else(|| spec.to_string()), solver, time_limit))
 }
 
 fn run_bench(args: BenchArgs) -> Outcome {
@@ -589,7 +650,7 @@ fn run_bench(args: BenchArgs) -> Outcome {
     let mut rows = Vec::new();
     for family in &families {
         let instances = (0..args.count).map(|i| generate(&family.config, args.seed, i)).collect::<Result<Vec<_>, _>>()?;
-        for (label, solver) in &solvers {
+        for (label, solver, time_limit) in &solvers {
             let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
             for (i, instance) in instances.iter().enumerate() {
                 let solver = match solver {
@@ -597,7 +658,7 @@ fn run_bench(args: BenchArgs) -> Outcome {
                     other => other.clone(),
                 };
                 let start = Instant::now();
-                let outcome = solve(instance, EnvOptions::default(), &solver)?;
+                let outcome = solve_with_stop(instance, EnvOptions::default(), &solver, &mut stopwatch(*time_limit, false))?;
                 seconds.push(start.elapsed().as_secs_f64());
                 let report = validate(instance, &outcome.plan);
                 if !report.is_valid() {

@@ -8,7 +8,9 @@ use crate::model::{
     store::ModelHeader,
     PolicyNetwork,
 };
+use crate::plan::Plan;
 use crate::policy::{rollout, GreedyPolicy, RandomPolicy, Rollout};
+use crate::search::{improve, SearchOptions, SearchProgress};
 
 /// A solver the command line and the web app can name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
@@ -19,16 +21,19 @@ pub enum SolverName {
     Random,
     /// A trained policy network, loaded from a model file.
     Model,
+    /// Large-neighbourhood search from the greedy plan (or a warm start).
+    Search,
 }
 
 impl SolverName {
-    pub const ALL: [SolverName; 3] = [SolverName::Greedy, SolverName::Random, SolverName::Model];
+    pub const ALL: [SolverName; 4] = [SolverName::Greedy, SolverName::Random, SolverName::Model, SolverName::Search];
 
     pub fn name(self) -> &'static str {
         match self {
             SolverName::Greedy => "greedy",
             SolverName::Random => "random",
             SolverName::Model => "model",
+            SolverName::Search => "search",
         }
     }
 
@@ -60,6 +65,8 @@ pub enum Solver {
     Greedy,
     /// The random policy with its seed.
     Random(u64),
+    /// The search with its options, from a warm-start plan or else the greedy plan.
+    Search(SearchOptions, Option<Plan>),
     /// A network with its inference options.
     #[cfg(feature = "model")]
     Model(Box<LoadedModel>, InferenceOptions),
@@ -71,6 +78,7 @@ impl Solver {
         match self {
             Solver::Greedy => SolverName::Greedy,
             Solver::Random(_) => SolverName::Random,
+            Solver::Search(..) => SolverName::Search,
             #[cfg(feature = "model")]
             Solver::Model(..) => SolverName::Model,
         }
@@ -82,6 +90,8 @@ impl Solver {
 pub enum SolveError {
     #[error(transparent)]
     Mdp(#[from] MdpError),
+    #[error("the search solver plans with full information; drop the perception radius")]
+    FullInformationOnly,
     #[cfg(feature = "model")]
     #[error(transparent)]
     Decode(#[from] DecodeError),
@@ -89,7 +99,30 @@ pub enum SolveError {
 
 /// Solves an instance.
 pub fn solve(instance: &Instance, options: EnvOptions, solver: &Solver) -> Result<Rollout, SolveError> {
+    solve_with_stop(instance, options, solver, &mut |_| true)
+}
+
+/// Solves an instance; an anytime solver asks `keep_going` before each step and returns
+/// its best plan when told to stop (the caller's clock or interrupt).
+pub fn solve_with_stop(
+    instance: &Instance,
+    options: EnvOptions,
+    solver: &Solver,
+    keep_going: &mut dyn FnMut(SearchProgress) -> bool,
+) -> Result<Rollout, SolveError> {
     Ok(match solver {
+        Solver::Search(search, warm) => {
+            if options.perception_radius.is_some() {
+                return Err(SolveError::FullInformationOnly);
+            }
+            let start = match warm {
+                Some(plan) => plan.clone(),
+                None => rollout(instance, options, &mut GreedyPolicy)?.plan,
+            };
+            let plan = improve(instance, &start, search, keep_going);
+            let env = crate::mdp::replay(instance, &plan, options)?;
+            Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
+        }
         Solver::Greedy => rollout(instance, options, &mut GreedyPolicy)?,
         Solver::Random(seed) => rollout(instance, options, &mut RandomPolicy::new(*seed))?,
         #[cfg(feature = "model")]

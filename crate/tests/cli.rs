@@ -143,3 +143,32 @@ fn bench_prints_the_papers_table_layout() {
     let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy,samples=3"]);
     assert!(stderr(&out).contains("samples and symmetries go with model:FILE"), "{}", stderr(&out));
 }
+
+#[test]
+fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
+    let dir = scratch("search");
+    let instance = dir.join("i.json");
+    let out = c2t(&["generate", "--preset", "T50U3", "--seed", "4"]);
+    std::fs::write(&instance, &out.stdout).unwrap();
+    let greedy = dir.join("greedy.json");
+    assert!(c2t(&["solve", path(&instance), "--out", path(&greedy)]).status.success());
+    let searched = dir.join("search.json");
+    let out = c2t(&["solve", path(&instance), "--solver", "search", "--iterations", "300", "--warm-start", path(&greedy), "--out", path(&searched)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let reward = |plan: &Path| {
+        let out = c2t(&["validate", path(&instance), path(plan), "--json"]);
+        assert!(out.status.success());
+        serde_json::from_str::<serde_json::Value>(&stdout(&out)).unwrap()["metrics"]["reward"].as_f64().unwrap()
+    };
+    assert!(reward(&searched) >= reward(&greedy));
+    let out = c2t(&["solve", path(&instance), "--solver", "search", "--time-limit", "0.2", "--iterations", "100000000"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let bad = dir.join("bad.json");
+    std::fs::write(&bad, r#"{"format": "c2t-plan/1", "routes": [[1, 1], [], []]}"#).unwrap();
+    let out = c2t(&["solve", path(&instance), "--solver", "search", "--warm-start", path(&bad)]);
+    assert!(stderr(&out).contains("--warm-start: the plan is not valid"), "{}", stderr(&out));
+    let out = c2t(&["solve", path(&instance), "--solver", "search", "--perception-radius", "0.3"]);
+    assert!(stderr(&out).contains("plans with full information"), "{}", stderr(&out));
+    let out = c2t(&["solve", path(&instance), "--time-limit", "1"]);
+    assert!(stderr(&out).contains("go with --solver search"), "{}", stderr(&out));
+}

@@ -184,3 +184,18 @@ fn generated_instances_are_pinned() {
 }
 
 const PINNED_T20U2_126_0: &str = "07e311de182187c6";
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_search_keeps_plans_valid_and_never_loses_reward(instance in any_instance(), seed in any::<u64>()) {
+        let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();
+        let options = c2t::search::SearchOptions { iterations: 25, seed, ..Default::default() };
+        let plan = c2t::search::improve(&instance, &greedy.plan, &options, &mut |_| true);
+        let report = validate(&instance, &plan);
+        prop_assert!(report.is_valid(), "{:?}", report.violations);
+        prop_assert!(report.metrics.reward >= greedy.reward - 1e-9);
+        prop_assert_eq!(replay(&instance, &plan, EnvOptions::default()).unwrap().reward(), report.metrics.reward);
+    }
+}

@@ -1,0 +1,372 @@
+//! An anytime large-neighbourhood search for the discrete-round problem.
+//!
+//! A solution is a set of routes; a task's round is its position in its route plus one.
+//! It is feasible when every route fits its UAV's range (with the way home) and every
+//! visited task's prerequisites are visited in strictly earlier rounds. Inserting a task
+//! shifts the rounds of everything after it in its route, and removing one pulls them in,
+//! so every move is checked against the dependencies of the tasks it shifts.
+//!
+//! Each iteration destroys part of the current solution (random, worst-detour, related by
+//! distance, or a dependency chain; removing a task also removes its visited dependents, so
+//! no visited task ever lacks a prerequisite) and repairs it by greedy or regret-2
+//! insertion of every unvisited task that fits. The candidate is accepted by simulated
+//! annealing on `reward - 1e-3 * distance` (more tasks first, then shorter routes); the
+//! best solution seen is kept. Deterministic for a seed under an iteration limit.
+
+use crate::instance::{Instance, BASE, RANGE_TOLERANCE};
+use crate::plan::Plan;
+use crate::rng::Rng;
+
+/// Limits and knobs of the search.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchOptions {
+    /// Stop after this many iterations.
+    pub iterations: usize,
+    /// Seed of every random choice.
+    pub seed: u64,
+    /// Largest share of the visited tasks one destroy step removes. Default 0.3.
+    pub max_destroy_share: f64,
+    /// Starting temperature of the acceptance rule, in objective units. Default 1.0.
+    pub start_temperature: f64,
+}
+
+impl Default for SearchOptions {
+    fn default() -> Self {
+        Self { iterations: 2000, seed: 0, max_destroy_share: 0.3, start_temperature: 1.0 }
+    }
+}
+
+/// A candidate solution with its bookkeeping.
+#[derive(Debug, Clone, PartialEq)]
+struct Solution {
+    routes: Vec<Vec<usize>>,
+    /// `place[t] = Some((route, position))` for visited tasks.
+    place: Vec<Option<(usize, usize)>>,
+    lengths: Vec<f64>,
+}
+
+/// Weight of distance against reward in the objective: ties in reward go to shorter routes.
+const DISTANCE_WEIGHT: f64 = 1e-3;
+
+impl Solution {
+    fn from_routes(instance: &Instance, routes: Vec<Vec<usize>>) -> Self {
+        let mut solution = Self { place: vec![None; instance.num_nodes()], lengths: vec![0.0; routes.len()], routes };
+        solution.reindex(instance);
+        solution
+    }
+
+    fn reindex(&mut self, instance: &Instance) {
+        self.place.iter_mut().for_each(|p| *p = None);
+        for (r, route) in self.routes.iter().enumerate() {
+            for (p, &t) in route.iter().enumerate() {
+                self.place[t] = Some((r, p));
+            }
+            self.lengths[r] = route_length(instance, route);
+        }
+    }
+
+    fn round(&self, task: usize) -> Option<usize> {
+        self.place[task].map(|(_, p)| p + 1)
+    }
+
+    fn reward(&self, instance: &Instance) -> f64 {
+        self.routes.iter().flatten().fold(0.0, |total, &t| total + instance.reward(t))
+    }
+
+    fn objective(&self, instance: &Instance) -> f64 {
+        self.reward(instance) - DISTANCE_WEIGHT * self.lengths.iter().sum::<f64>()
+    }
+
+    fn is_feasible(&self, instance: &Instance) -> bool {
+        self.lengths.iter().zip(instance.uavs()).all(|(l, u)| *l <= u.range + RANGE_TOLERANCE)
+            && instance.dependencies().iter().all(|&(a, b)| match (self.round(a), self.round(b)) {
+                (_, None) => true,
+                (Some(ra), Some(rb)) => ra < rb,
+                (None, Some(_)) => false,
+            })
+    }
+
+    /// Whether `task` may go into `route` at `position`: range with the detour, its
+    /// prerequisites strictly earlier, and every shifted task still strictly before its
+    /// visited dependents. Returns the added distance.
+    fn insertion_cost(&self, instance: &Instance, task: usize, route: usize, position: usize) -> Option<f64> {
+        let nodes = &self.routes[route];
+        let before = if position == 0 { BASE } else { nodes[position - 1] };
+        let after = nodes.get(position).copied().unwrap_or(BASE);
+        let added = instance.distance(before, task) + instance.distance(task, after) - instance.distance(before, after);
+        if self.lengths[route] + added > instance.uavs()[route].range + RANGE_TOLERANCE {
+            return None;
+        }
+        // Recompute exactly in route order, so that the check agrees with the validator.
+        let round = position + 1;
+        if instance.prerequisites(task).iter().any(|&p| self.round(p).is_none_or(|rp| rp >= round)) {
+            return None;
+        }
+        for &shifted in &nodes[position..] {
+            let new_round = self.round(shifted).expect("visited") + 1;
+            for &d in instance.successors(shifted) {
+                if let Some((dr, dp)) = self.place[d] {
+                    if dr != route && dp + 1 <= new_round {
+                        return None;
+                    }
+                }
+            }
+        }
+        let mut trial = nodes.clone();
+        trial.insert(position, task);
+        if route_length(instance, &trial) > instance.uavs()[route].range + RANGE_TOLERANCE {
+            return None;
+        }
+        Some(added)
+    }
+
+    fn insert(&mut self, instance: &Instance, task: usize, route: usize, position: usize) {
+        self.routes[route].insert(position, task);
+        for (p, &t) in self.routes[route].iter().enumerate().skip(position) {
+            self.place[t] = Some((route, p));
+        }
+        self.lengths[route] = route_length(instance, &self.routes[route]);
+    }
+
+    /// Removes the tasks and every visited task that depends on them, then any task whose
+    /// prerequisites the shift in rounds has put too late, until the solution is feasible.
+    fn remove(&mut self, instance: &Instance, tasks: &[usize]) {
+        let mut doomed = vec![false; instance.num_nodes()];
+        let mut stack: Vec<usize> = tasks.to_vec();
+        while let Some(t) = stack.pop() {
+            if doomed[t] || self.place[t].is_none() {
+                continue;
+            }
+            doomed[t] = true;
+            stack.extend(instance.successors(t).iter().copied().filter(|&d| self.place[d].is_some()));
+        }
+        loop {
+            for route in &mut self.routes {
+                route.retain(|&t| !doomed[t]);
+            }
+            self.reindex(instance);
+            // Pulling tasks to earlier rounds can put them level with a prerequisite in
+            // another route; those go too, with their dependents.
+            let late: Vec<usize> = instance
+                .dependencies()
+                .iter()
+                .filter(|&&(a, b)| matches!((self.round(a), self.round(b)), (Some(ra), Some(rb)) if ra >= rb))
+                .map(|&(_, b)| b)
+                .collect();
+            if late.is_empty() {
+                return;
+            }
+            let mut stack = late;
+            while let Some(t) = stack.pop() {
+                if !doomed[t] && self.place[t].is_some() {
+                    doomed[t] = true;
+                    stack.extend(instance.successors(t).iter().copied().filter(|&d| self.place[d].is_some()));
+                }
+            }
+        }
+    }
+
+    /// Every feasible insertion of `task`, as `(cost, route, position)`.
+    fn insertions(&self, instance: &Instance, task: usize) -> Vec<(f64, usize, usize)> {
+        let mut options = Vec::new();
+        for route in 0..self.routes.len() {
+            for position in 0..=self.routes[route].len() {
+                if let Some(cost) = self.insertion_cost(instance, task, route, position) {
+                    options.push((cost, route, position));
+                }
+            }
+        }
+        options
+    }
+
+    /// Inserts unvisited tasks one at a time until none fits: the cheapest insertion
+    /// (greedy), or the task that loses most if not placed now (regret-2).
+    fn repair(&mut self, instance: &Instance, regret: bool, rng: &mut Rng) {
+        loop {
+            let mut best: Option<(f64, usize, usize, usize)> = None;
+            let mut unvisited: Vec<usize> = (1..instance.num_nodes()).filter(|&t| self.place[t].is_none()).collect();
+            rng.shuffle(&mut unvisited);
+            for task in unvisited {
+                let mut options = self.insertions(instance, task);
+                if options.is_empty() {
+                    continue;
+                }
+                options.sort_by(|a, b| a.0.total_cmp(&b.0));
+                let (cost, route, position) = options[0];
+                // Higher reward first; among equal rewards the cheaper, or the more regretted.
+                let key = if regret {
+                    let second = options.get(1).map_or(f64::INFINITY, |o| o.0);
+                    -(instance.reward(task) * 1e3) - (second - cost).min(1e3)
+                } else {
+                    -(instance.reward(task) * 1e3) + cost
+                };
+                if best.is_none_or(|b| key < b.0) {
+                    best = Some((key, task, route, position));
+                }
+            }
+            match best {
+                Some((_, task, route, position)) => self.insert(instance, task, route, position),
+                None => return,
+            }
+        }
+    }
+
+    fn visited(&self) -> Vec<usize> {
+        self.routes.iter().flatten().copied().collect()
+    }
+}
+
+fn route_length(instance: &Instance, route: &[usize]) -> f64 {
+    let mut length = 0.0;
+    let mut at = instance.base();
+    for &t in route {
+        let next = instance.pos(t);
+        length += at.distance(next);
+        at = next;
+    }
+    length + at.distance(instance.base())
+}
+
+/// The tasks a destroy step removes.
+fn destroy(instance: &Instance, solution: &Solution, options: &SearchOptions, rng: &mut Rng) -> Vec<usize> {
+    let visited = solution.visited();
+    if visited.is_empty() {
+        return Vec::new();
+    }
+    let most = ((visited.len() as f64 * options.max_destroy_share).ceil() as usize).max(1);
+    let count = rng.between(1, most);
+    match rng.below(4) {
+        // Random tasks.
+        0 => {
+            let mut picked = visited;
+            rng.shuffle(&mut picked);
+            picked.truncate(count);
+            picked
+        }
+        // The largest detours.
+        1 => {
+            let mut scored: Vec<(f64, usize)> = visited
+                .iter()
+                .map(|&t| {
+                    let (r, p) = solution.place[t].expect("visited");
+                    let route = &solution.routes[r];
+                    let before = if p == 0 { BASE } else { route[p - 1] };
+                    let after = route.get(p + 1).copied().unwrap_or(BASE);
+                    let detour = instance.distance(before, t) + instance.distance(t, after) - instance.distance(before, after);
+                    (detour * rng.uniform(0.8, 1.2), t)
+                })
+                .collect();
+            scored.sort_by(|a, b| b.0.total_cmp(&a.0));
+            scored.into_iter().take(count).map(|(_, t)| t).collect()
+        }
+        // Tasks near a random one.
+        2 => {
+            let seed = *rng.choose(&visited).expect("not empty");
+            let mut near = visited;
+            near.sort_by(|&a, &b| instance.distance(seed, a).total_cmp(&instance.distance(seed, b)));
+            near.truncate(count);
+            near
+        }
+        // A dependency chain: a task and its prerequisites up the graph (its dependents go
+        // with it in `remove`).
+        _ => {
+            let mut chain = vec![*rng.choose(&visited).expect("not empty")];
+            let mut i = 0;
+            while i < chain.len() && chain.len() < count {
+                let prerequisites: Vec<usize> = instance.prerequisites(chain[i]).to_vec();
+                chain.extend(prerequisites.into_iter().filter(|p| solution.place[*p].is_some()));
+                i += 1;
+            }
+            chain
+        }
+    }
+}
+
+/// Progress of a run, reported every so often.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SearchProgress {
+    pub iteration: usize,
+    pub best_reward: f64,
+    pub current_reward: f64,
+}
+
+/// Improves `start` (a valid plan, such as the greedy policy's or a model's) by large
+/// neighbourhood search. `keep_going` is asked before every iteration, with the progress
+/// so far, and stops the search when it returns false (a time limit or an interrupt); the
+/// best plan found is returned either way. An invalid `start` is replaced by empty routes.
+pub fn improve(
+    instance: &Instance,
+    start: &Plan,
+    options: &SearchOptions,
+    keep_going: &mut dyn FnMut(SearchProgress) -> bool,
+) -> Plan {
+    let mut rng = Rng::seed_from(options.seed);
+    let valid_start = crate::validate::validate(instance, start).is_valid();
+    let routes = if valid_start { start.routes.clone() } else { vec![Vec::new(); instance.num_uavs()] };
+    let mut current = Solution::from_routes(instance, routes);
+    current.repair(instance, false, &mut rng);
+    let mut best = current.clone();
+    let (mut current_value, mut best_value) = (current.objective(instance), best.objective(instance));
+    for iteration in 0..options.iterations {
+        let progress =
+            SearchProgress { iteration, best_reward: best.reward(instance), current_reward: current.reward(instance) };
+        if !keep_going(progress) {
+            break;
+        }
+        let mut candidate = current.clone();
+        let removed = destroy(instance, &candidate, options, &mut rng);
+        candidate.remove(instance, &removed);
+        candidate.repair(instance, rng.chance(0.5), &mut rng);
+        debug_assert!(candidate.is_feasible(instance));
+        let value = candidate.objective(instance);
+        let temperature = options.start_temperature * (1.0 - iteration as f64 / options.iterations as f64).max(1e-3);
+        if value >= current_value || rng.chance(((value - current_value) / temperature).exp()) {
+            current = candidate;
+            current_value = value;
+            if value > best_value + 1e-12 {
+                best = current.clone();
+                best_value = value;
+            }
+        }
+    }
+    Plan { instance: instance.name().to_string(), routes: best.routes }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generator::{generate, GeneratorConfig, Structure};
+    use crate::mdp::EnvOptions;
+    use crate::policy::{rollout, GreedyPolicy};
+    use crate::validate::validate;
+
+    #[test]
+    fn search_never_does_worse_than_its_start_and_stays_valid() {
+        for (k, structure) in Structure::ALL.into_iter().enumerate() {
+            let instance = generate(&GeneratorConfig::new(structure, 40, 3, 1.5), 5, k as u64).unwrap();
+            let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();
+            let options = SearchOptions { iterations: 300, seed: 1, ..SearchOptions::default() };
+            let plan = improve(&instance, &greedy.plan, &options, &mut |_| true);
+            let report = validate(&instance, &plan);
+            assert!(report.is_valid(), "{structure:?}: {:?}", report.violations);
+            assert!(report.metrics.reward >= greedy.reward, "{structure:?}: {} < {}", report.metrics.reward, greedy.reward);
+        }
+    }
+
+    #[test]
+    fn search_is_deterministic_and_stops_when_asked() {
+        let instance = generate(&GeneratorConfig::new(Structure::Mixed, 30, 2, 1.5), 2, 0).unwrap();
+        let empty = Plan { instance: String::new(), routes: vec![vec![], vec![]] };
+        let options = SearchOptions { iterations: 200, seed: 9, ..SearchOptions::default() };
+        let a = improve(&instance, &empty, &options, &mut |_| true);
+        let b = improve(&instance, &empty, &options, &mut |_| true);
+        assert_eq!(a, b);
+        let mut calls = 0;
+        let stopped = improve(&instance, &empty, &options, &mut |_| {
+            calls += 1;
+            calls < 5
+        });
+        assert_eq!(calls, 5);
+        assert!(validate(&instance, &stopped).is_valid());
+    }
+}
