@@ -6,7 +6,8 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
 out="${C2T_OUT:-out}"
 
-cargo build --release --locked -p c2t --bin c2t
+bash scripts/install-deps.sh
+cargo build --release --locked -p c2t --bin c2t --features exact
 c2t="$CARGO_TARGET_DIR/release/c2t"
 
 "$c2t" generate --preset T100U4 --seed 126 --count 32 --out "$out/instances"

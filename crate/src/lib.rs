@@ -10,6 +10,7 @@
 
 pub mod bench;
 pub mod causal;
+pub mod exact;
 pub mod generator;
 pub mod instance;
 mod json;

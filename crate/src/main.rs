@@ -242,6 +242,57 @@ fn env_options(radius: Option<f64>) -> Result<EnvOptions, Failure> {
     }
 }
 
+#[cfg(feature = "exact")]
+fn exact_solver(time_limit: Option<f64>, warm: Option<Plan>) -> Result<Solver, Failure> {
+    Ok(Solver::Exact(c2t::exact::MipOptions { time_limit, ..Default::default() }, warm))
+}
+
+#[cfg(not(feature = "exact"))]
+fn exact_solver(_: Option<f64>, _: Option<Plan>) -> Result<Solver, Failure> {
+    Err(Failure("this c2t was built without the exact solver: build with `--features exact`".into()))
+}
+
+/// For `c2t solve --solver exact`: solves, and prints the MIP's status, objective, bound
+/// and gap on stderr. `None` for the other solvers.
+#[cfg(feature = "exact")]
+fn solve_exact_reporting(instance: &Instance, solver: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
+    if let Solver::Exact(options, warm) = solver {
+        let start = match warm {
+            Some(plan) => plan.clone(),
+            None => c2t::rollout(instance, EnvOptions::default(), &mut c2t::GreedyPolicy)?.plan,
+        };
+        let started = Instant::now();
+        let result = c2t::exact::solve_mip(instance, options, Some(&start))?;
+        eprintln!(
+            "exact: status {:?}, objective {}, bound {:.4}, gap {:.2}%, {} rounds, {} variables, {:.2}s",
+            result.status,
+            result.objective,
+            result.bound,
+            100.0 * result.gap,
+            result.rounds,
+            result.variables,
+            started.elapsed().as_secs_f64()
+        );
+        let env = c2t::replay(instance, &result.plan, EnvOptions::default())?;
+        return Ok(Some(c2t::Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }));
+    }
+    Ok(None)
+}
+
+#[cfg(not(feature = "exact"))]
+fn solve_exact_reporting(_: &Instance, _: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
+    Ok(None)
+}
+
+fn warm_start_of(solver: &Solver) -> Option<&Plan> {
+    match solver {
+        Solver::Search(_, warm) => warm.as_ref(),
+        #[cfg(feature = "exact")]
+        Solver::Exact(_, warm) => warm.as_ref(),
+        _ => None,
+    }
+}
+
 /// The search's stop rule: a time limit if one is given, and a progress line on standard
 /// error every two seconds when `verbose`.
 fn stopwatch(limit: Option<f64>, verbose: bool) -> impl FnMut(c2t::search::SearchProgress) -> bool {
@@ -275,13 +326,13 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
     if name != SolverName::Model && (args.model.is_some() || args.samples > 0 || args.symmetries) {
         return Err(Failure("--model, --samples and --symmetries go with --solver model".into()));
     }
-    if name != SolverName::Search && (args.time_limit.is_some() || args.warm_start.is_some()) {
-        return Err(Failure("--time-limit and --warm-start go with --solver search".into()));
+    if !matches!(name, SolverName::Search | SolverName::Exact) && (args.time_limit.is_some() || args.warm_start.is_some()) {
+        return Err(Failure("--time-limit and --warm-start go with --solver search or exact".into()));
     }
     Ok(match name {
         SolverName::Greedy => Solver::Greedy,
         SolverName::Random => Solver::Random(seed),
-        SolverName::Search => {
+        SolverName::Search | SolverName::Exact => {
             let warm = match &args.warm_start {
                 Some(path) => {
                     let text = read_input(&path.to_string_lossy())?;
@@ -291,6 +342,9 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
             };
             if args.time_limit.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
                 return Err(Failure("--time-limit must be a positive number of seconds".into()));
+            }
+            if name == SolverName::Exact {
+                return exact_solver(args.time_limit, warm);
             }
             let options = c2t::search::SearchOptions { iterations: args.iterations, seed, ..Default::default() };
             Solver::Search(options, warm)
@@ -383,13 +437,16 @@ fn run_solve(args: SolveArgs) -> Outcome {
     let solver = build_solver(&args.solver, args.solver.seed, model.as_ref())?;
     let solver_name = solver.name();
     let options = env_options(args.solver.perception_radius)?;
-    if let Solver::Search(_, Some(warm)) = &solver {
+    if let Some(warm) = warm_start_of(&solver) {
         let report = validate(&instance, warm);
         if !report.is_valid() {
             return Err(Failure(format!("--warm-start: the plan is not valid for this instance: {}", report.violations[0])));
         }
     }
-    let outcome = solve_with_stop(&instance, options, &solver, &mut stopwatch(args.solver.time_limit, true))?;
+    let outcome = match solve_exact_reporting(&instance, &solver)? {
+        Some(outcome) => outcome,
+        None => solve_with_stop(&instance, options, &solver, &mut stopwatch(args.solver.time_limit, true))?,
+    };
     let report = validate(&instance, &outcome.plan);
     if !report.is_valid() {
         // Never hand out a plan that breaks the rules; this would be a bug in a solver.
@@ -619,7 +676,7 @@ fn bench_solver(spec: &str) -> Result<(String, Solver, Option<f64>), Failure> {
             Some(("samples", n)) => {
                 options.samples = n.parse().map_err(|_| Failure(format!("--solver {spec}: samples must be a number")))?
             }
-            Some(("time", t)) if kind == "search" => {
+            Some(("time", t)) if kind == "search" || kind == "exact" => {
                 time_limit = Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: time must be positive seconds")))?)
             }
             Some(("iterations", n)) if kind == "search" => {
@@ -639,6 +696,7 @@ fn bench_solver(spec: &str) -> Result<(String, Solver, Option<f64>), Failure> {
             SolverName::Random => Solver::Random(0),
             SolverName::Model => return Err(Failure(format!("--solver {spec}: write model:FILE"))),
             SolverName::Search => Solver::Search(search, None),
+            SolverName::Exact => exact_solver(time_limit, None)?,
         },
     };
     Ok((label.unwrap_or_else(|| spec.to_string()), solver, time_limit))

@@ -23,10 +23,13 @@ pub enum SolverName {
     Model,
     /// Large-neighbourhood search from the greedy plan (or a warm start).
     Search,
+    /// The time-indexed MIP solved by HiGHS (feature `exact`).
+    Exact,
 }
 
 impl SolverName {
-    pub const ALL: [SolverName; 4] = [SolverName::Greedy, SolverName::Random, SolverName::Model, SolverName::Search];
+    pub const ALL: [SolverName; 5] =
+        [SolverName::Greedy, SolverName::Random, SolverName::Model, SolverName::Search, SolverName::Exact];
 
     pub fn name(self) -> &'static str {
         match self {
@@ -34,6 +37,7 @@ impl SolverName {
             SolverName::Random => "random",
             SolverName::Model => "model",
             SolverName::Search => "search",
+            SolverName::Exact => "exact",
         }
     }
 
@@ -67,6 +71,9 @@ pub enum Solver {
     Random(u64),
     /// The search with its options, from a warm-start plan or else the greedy plan.
     Search(SearchOptions, Option<Plan>),
+    /// The MIP with its options, warm-started from a plan or else the greedy plan.
+    #[cfg(feature = "exact")]
+    Exact(crate::exact::MipOptions, Option<Plan>),
     /// A network with its inference options.
     #[cfg(feature = "model")]
     Model(Box<LoadedModel>, InferenceOptions),
@@ -79,6 +86,8 @@ impl Solver {
             Solver::Greedy => SolverName::Greedy,
             Solver::Random(_) => SolverName::Random,
             Solver::Search(..) => SolverName::Search,
+            #[cfg(feature = "exact")]
+            Solver::Exact(..) => SolverName::Exact,
             #[cfg(feature = "model")]
             Solver::Model(..) => SolverName::Model,
         }
@@ -90,8 +99,11 @@ impl Solver {
 pub enum SolveError {
     #[error(transparent)]
     Mdp(#[from] MdpError),
-    #[error("the search solver plans with full information; drop the perception radius")]
+    #[error("the search and exact solvers plan with full information; drop the perception radius")]
     FullInformationOnly,
+    #[cfg(feature = "exact")]
+    #[error(transparent)]
+    Exact(#[from] crate::exact::MipError),
     #[cfg(feature = "model")]
     #[error(transparent)]
     Decode(#[from] DecodeError),
@@ -121,6 +133,19 @@ pub fn solve_with_stop(
             };
             let plan = improve(instance, &start, search, keep_going);
             let env = crate::mdp::replay(instance, &plan, options)?;
+            Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
+        }
+        #[cfg(feature = "exact")]
+        Solver::Exact(mip, warm) => {
+            if options.perception_radius.is_some() {
+                return Err(SolveError::FullInformationOnly);
+            }
+            let start = match warm {
+                Some(plan) => plan.clone(),
+                None => rollout(instance, options, &mut GreedyPolicy)?.plan,
+            };
+            let result = crate::exact::solve_mip(instance, mip, Some(&start))?;
+            let env = crate::mdp::replay(instance, &result.plan, options)?;
             Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
         }
         Solver::Greedy => rollout(instance, options, &mut GreedyPolicy)?,

@@ -168,7 +168,23 @@ fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
     let out = c2t(&["solve", path(&instance), "--solver", "search", "--warm-start", path(&bad)]);
     assert!(stderr(&out).contains("--warm-start: the plan is not valid"), "{}", stderr(&out));
     let out = c2t(&["solve", path(&instance), "--solver", "search", "--perception-radius", "0.3"]);
-    assert!(stderr(&out).contains("plans with full information"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("plan with full information"), "{}", stderr(&out));
     let out = c2t(&["solve", path(&instance), "--time-limit", "1"]);
     assert!(stderr(&out).contains("go with --solver search"), "{}", stderr(&out));
+}
+
+#[cfg(feature = "exact")]
+#[test]
+fn the_exact_solver_reports_optimality_on_a_small_instance() {
+    let dir = scratch("exact");
+    let instance = dir.join("i.json");
+    let out = c2t(&["generate", "--tasks", "8", "--uavs", "2", "--range", "1.4", "--seed", "2"]);
+    std::fs::write(&instance, &out.stdout).unwrap();
+    let out = c2t(&["solve", path(&instance), "--solver", "exact", "--time-limit", "60"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("exact: status Optimal"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("gap 0.00%"), "{}", stderr(&out));
+    let plan = c2t::Plan::from_json(&stdout(&out)).unwrap();
+    let instance_value = c2t::Instance::from_json(&std::fs::read_to_string(&instance).unwrap()).unwrap();
+    assert!(c2t::validate(&instance_value, &plan).is_valid());
 }

@@ -1,0 +1,27 @@
+#!/usr/bin/env bash
+# The held-out evaluation in the model cards: greedy decoding of each model next to the
+# greedy heuristic, on T80U4, T100U4 and T120U4 of every structure (Mixed at range 1.8 for
+# T80U4 and T100U4, as in the paper's scale tests; every other family at 2.0, as in its
+# structure tests), 100 instances each from seed 2026, which training never draws.
+#
+#   scripts/bench-models.sh MODEL_DIR... > table.md      (JSON goes to table.json beside it)
+set -euo pipefail
+cd "$(dirname "$0")/.."
+export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
+c2t="${C2T:-$CARGO_TARGET_DIR/release/c2t}"
+count="${COUNT:-100}"
+families=()
+for size in T80U4 T100U4 T120U4; do
+  for structure in mixed divergent convergent long-chain; do
+    if [ "$structure" = mixed ] && [ "$size" != T120U4 ]; then
+      families+=(--family "$size")
+    else
+      families+=(--family "$size-$structure@2.0")
+    fi
+  done
+done
+solvers=(--solver greedy)
+for dir in "$@"; do
+  solvers+=(--solver "$(basename "$dir")=model:$dir/model.c2t")
+done
+"$c2t" bench "${families[@]}" "${solvers[@]}" --count "$count" --seed 2026
