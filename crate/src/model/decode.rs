@@ -129,10 +129,13 @@ pub fn decode(
     let mut known_count: usize = envs.iter().map(known_tasks).sum();
     let mut log_probs = Tensor::<1>::zeros([batch], device);
     let mut rounds = Vec::new();
+    // Every round completes a task or sends a UAV home, so no episode outlasts this.
     let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
+    let mut round = 0;
 
     while !envs.iter().all(Env::is_done) {
-        if envs[0].state().round > limit {
+        round += 1;
+        if round > limit {
             return Err(MdpError::Runaway(limit).into());
         }
         // Under partial observability the policy sees only known tasks: encode again
