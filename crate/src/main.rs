@@ -109,7 +109,8 @@ struct SolverArgs {
     /// The solver: greedy, random or model.
     #[arg(long, default_value = "greedy")]
     solver: String,
-    /// The model file for `--solver model` (a `.c2t` file).
+    /// The model file for `--solver model` (a `.c2t` file); the shipped C2T-JA model,
+    /// models/cpu-short-c2t-ja/model.c2t, by default.
     #[arg(long)]
     model: Option<PathBuf>,
     /// With `--solver model`: also sample this many episodes and keep the best plan.
@@ -350,15 +351,22 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
             Solver::Search(options, warm)
         }
         SolverName::Model => {
-            let model = model.ok_or_else(|| Failure("--solver model needs --model FILE".into()))?;
+            let model = model.ok_or_else(|| Failure(format!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)")))?;
             let options = InferenceOptions { samples: args.samples, symmetries: args.symmetries };
             Solver::Model(Box::new(model.clone()), options)
         }
     })
 }
 
+/// The shipped C2T-JA model, used by `--solver model` without `--model`.
+const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-short-c2t-ja/model.c2t");
+
 fn model_for(args: &SolverArgs) -> Result<Option<LoadedModel>, Failure> {
-    args.model.as_deref().map(load_model).transpose()
+    match (&args.model, args.solver.as_str()) {
+        (Some(path), _) => load_model(path).map(Some),
+        (None, "model") if Path::new(DEFAULT_MODEL).is_file() => load_model(Path::new(DEFAULT_MODEL)).map(Some),
+        _ => Ok(None),
+    }
 }
 
 fn generator_config(args: &GenerateArgs) -> Result<GeneratorConfig, Failure> {

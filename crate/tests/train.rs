@@ -136,10 +136,10 @@ fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
     assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
     assert!(String::from_utf8_lossy(&eval.stdout).contains("model on 3 instances"));
     let missing = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["eval", instances.to_str().unwrap(), "--solver", "model"])
+        .args(["eval", instances.to_str().unwrap(), "--solver", "greedy", "--model", "nowhere.c2t"])
         .output()
         .unwrap();
-    assert!(String::from_utf8_lossy(&missing.stderr).contains("--solver model needs --model FILE"));
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("nowhere.c2t"), "{}", String::from_utf8_lossy(&missing.stderr));
     let garbage = dir.join("garbage.c2t");
     std::fs::write(&garbage, b"nope").unwrap();
     let bad_model = Command::new(env!("CARGO_BIN_EXE_c2t"))
