@@ -72,6 +72,21 @@ fn causal(c: &mut Criterion) {
     group.finish();
 }
 
+/// Large-neighbourhood search iterations (a destroy and a repair each) on T100U4, from the
+/// greedy plan; throughput in iterations.
+fn search(c: &mut Criterion) {
+    let instance = instance("T100U4");
+    let start = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).expect("greedy rolls out").plan;
+    let iterations = 50;
+    let options = c2t::search::SearchOptions { iterations, seed: 1, ..Default::default() };
+    let mut group = c.benchmark_group("search");
+    group.throughput(Throughput::Elements(iterations as u64));
+    group.bench_function("iterations_T100U4", |b| {
+        b.iter(|| c2t::search::improve(black_box(&instance), black_box(&start), &options, &mut |_| true))
+    });
+    group.finish();
+}
+
 fn config() -> Criterion {
     Criterion::default().warm_up_time(Duration::from_secs(1)).measurement_time(Duration::from_secs(3)).sample_size(20)
 }
@@ -79,6 +94,6 @@ fn config() -> Criterion {
 criterion_group! {
     name = benches;
     config = config();
-    targets = mdp, generator, causal
+    targets = mdp, generator, causal, search
 }
 criterion_main!(benches);
