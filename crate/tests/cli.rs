@@ -188,3 +188,33 @@ fn the_exact_solver_reports_optimality_on_a_small_instance() {
     let instance_value = c2t::Instance::from_json(&std::fs::read_to_string(&instance).unwrap()).unwrap();
     assert!(c2t::validate(&instance_value, &plan).is_valid());
 }
+
+#[test]
+fn serve_answers_with_files_and_their_types_and_nothing_outside_the_root() {
+    use std::io::{BufRead, BufReader, Read, Write};
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let mut child = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["serve", "--port", "0", "--root", path(&root)])
+        .stdout(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut line = String::new();
+    BufReader::new(child.stdout.take().unwrap()).read_line(&mut line).unwrap();
+    let address = line.trim().rsplit("http://").next().unwrap().trim_end_matches('/').to_string();
+    let get = |target: &str| {
+        let mut stream = std::net::TcpStream::connect(&address).unwrap();
+        write!(stream, "GET {target} HTTP/1.1\r\nHost: x\r\n\r\n").unwrap();
+        let mut response = String::new();
+        stream.read_to_string(&mut response).unwrap();
+        response
+    };
+    let index = get("/");
+    assert!(index.starts_with("HTTP/1.1 200 OK") && index.contains("Content-Type: text/html"), "{index}");
+    assert!(get("/web/viewer.js").contains("Content-Type: text/javascript"));
+    assert!(get("/tests/fixtures/plans/valid.json").contains("Content-Type: application/json"));
+    assert!(get("/missing.html").starts_with("HTTP/1.1 404"));
+    assert!(get("/../Cargo.toml").starts_with("HTTP/1.1 403"));
+    assert!(get("/.git/config").starts_with("HTTP/1.1 403"));
+    child.kill().unwrap();
+    child.wait().unwrap();
+}

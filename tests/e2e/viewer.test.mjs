@@ -4,11 +4,10 @@
 // build in CARGO_TARGET_DIR). Screenshots go to tests/e2e/artifacts/.
 import { test, before, after } from 'node:test';
 import assert from 'node:assert/strict';
-import { createServer } from 'node:http';
-import { execFileSync } from 'node:child_process';
-import { mkdirSync, mkdtempSync, readFileSync, writeFileSync, existsSync } from 'node:fs';
+import { execFileSync, spawn } from 'node:child_process';
+import { mkdirSync, mkdtempSync, writeFileSync } from 'node:fs';
 import { tmpdir, homedir } from 'node:os';
-import { join, extname, normalize, dirname } from 'node:path';
+import { join, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
 import { chromium } from 'playwright-core';
 
@@ -16,20 +15,17 @@ const root = join(dirname(fileURLToPath(import.meta.url)), '..', '..');
 const artifacts = join(root, 'tests', 'e2e', 'artifacts');
 const targetDir = process.env.CARGO_TARGET_DIR || join(homedir(), '.cache', 'c2t', 'target');
 const c2t = process.env.C2T_BIN || join(targetDir, 'release', 'c2t');
-const TYPES = { '.html': 'text/html', '.js': 'text/javascript', '.css': 'text/css', '.json': 'application/json', '.wasm': 'application/wasm' };
 
 let server, browser, page, url, files;
 
 before(async () => {
   mkdirSync(artifacts, { recursive: true });
-  server = createServer((request, response) => {
-    const path = normalize(decodeURIComponent(new URL(request.url, 'http://x').pathname)).replace(/^\/+/, '');
-    const file = join(root, path || 'index.html');
-    if (!file.startsWith(root) || !existsSync(file)) { response.writeHead(404).end(); return; }
-    response.writeHead(200, { 'content-type': TYPES[extname(file)] || 'application/octet-stream' }).end(readFileSync(file));
+  // The page is served by `c2t serve`, as the README's main command serves it.
+  server = spawn(c2t, ['serve', '--port', '0', '--root', root], { stdio: ['ignore', 'pipe', 'inherit'] });
+  url = await new Promise((resolve, reject) => {
+    server.stdout.once('data', (line) => resolve(line.toString().trim().split(' on ').pop()));
+    server.once('exit', (code) => reject(new Error(`c2t serve exited with ${code}`)));
   });
-  await new Promise((resolve) => server.listen(0, '127.0.0.1', resolve));
-  url = `http://127.0.0.1:${server.address().port}/`;
 
   const scratch = mkdtempSync(join(tmpdir(), 'c2t-e2e-'));
   files = { instance: join(scratch, 'instance.json'), trace: join(scratch, 'trace.json'), bad: join(scratch, 'bad.json') };
@@ -47,7 +43,7 @@ before(async () => {
 
 after(async () => {
   await browser?.close();
-  server?.close();
+  server?.kill();
 });
 
 test('the viewer shows the CLI\'s plan, plays it to the end and keeps it through a bad file', async () => {
