@@ -57,14 +57,21 @@ pub struct BenchRow {
     pub seconds: Summary,
     /// Gap to the best method on this family, in percent.
     pub gap: f64,
+    /// Why the method has no results on this family (it refused the instances).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub failed: Option<String>,
 }
 
 /// Fills in the gaps: within each family, relative to the highest mean ATCR.
 pub fn fill_gaps(rows: &mut [BenchRow]) {
     let families: Vec<String> = rows.iter().map(|r| r.family.clone()).collect();
     for family in families {
-        let best = rows.iter().filter(|r| r.family == family).map(|r| r.atcr.mean).fold(f64::NEG_INFINITY, f64::max);
-        for row in rows.iter_mut().filter(|r| r.family == family) {
+        let best = rows
+            .iter()
+            .filter(|r| r.family == family && r.failed.is_none())
+            .map(|r| r.atcr.mean)
+            .fold(f64::NEG_INFINITY, f64::max);
+        for row in rows.iter_mut().filter(|r| r.family == family && r.failed.is_none()) {
             row.gap = if best > 0.0 { 100.0 * (best - row.atcr.mean) / best } else { 0.0 };
         }
     }
@@ -77,6 +84,10 @@ pub fn markdown(rows: &[BenchRow]) -> String {
     for row in rows {
         let family = if row.family == last { "" } else { row.family.as_str() };
         last = &row.family;
+        if let Some(reason) = &row.failed {
+            text += &format!("| {family} | {} | — ({reason}) | — | — |\n", row.method);
+            continue;
+        }
         let atcr = format!("{:.3} ± {:.3}", row.atcr.mean, row.atcr.ci95);
         let atcr = if row.gap == 0.0 { format!("**{atcr}**") } else { atcr };
         text += &format!("| {family} | {} | {atcr} | {:.5} | {:.2} |\n", row.method, row.seconds.mean, row.gap);
@@ -108,6 +119,7 @@ mod tests {
             atcr: Summary { n: 10, mean, ci95: 1.0, std_dev: 1.0 },
             seconds: Summary { n: 10, mean: 0.01, ci95: 0.0, std_dev: 0.0 },
             gap: f64::NAN,
+            failed: None,
         };
         let mut rows = vec![row("A", "x", 50.0), row("A", "y", 40.0), row("B", "x", 10.0), row("B", "y", 20.0)];
         fill_gaps(&mut rows);

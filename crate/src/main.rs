@@ -731,13 +731,23 @@ fn run_bench(args: BenchArgs) -> Outcome {
         let instances = (0..args.count).map(|i| generate(&family.config, args.seed, i)).collect::<Result<Vec<_>, _>>()?;
         for (label, solver, time_limit) in &solvers {
             let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
+            let mut failed = None;
             for (i, instance) in instances.iter().enumerate() {
                 let solver = match solver {
                     Solver::Random(_) => Solver::Random(derive_seed(args.seed, i as u64)),
                     other => other.clone(),
                 };
                 let start = Instant::now();
-                let outcome = solve_with_stop(instance, EnvOptions::default(), &solver, &mut stopwatch(*time_limit, false))?;
+                let outcome = match solve_with_stop(instance, EnvOptions::default(), &solver, &mut stopwatch(*time_limit, false)) {
+                    Ok(outcome) => outcome,
+                    Err(e) => {
+                        // A solver that refuses an instance (the exact one on large sizes) gets
+                        // no results on the family, with its reason, rather than ending the run.
+                        eprintln!("{}: {label}: {e}", instance.name());
+                        failed = Some(e.to_string());
+                        break;
+                    }
+                };
                 seconds.push(start.elapsed().as_secs_f64());
                 let report = validate(instance, &outcome.plan);
                 if !report.is_valid() {
@@ -745,13 +755,16 @@ fn run_bench(args: BenchArgs) -> Outcome {
                 }
                 atcr.push(report.metrics.atcr);
             }
-            eprintln!("{}: {label}: ATCR {}", family.name, Summary::of(&atcr));
+            if failed.is_none() {
+                eprintln!("{}: {label}: ATCR {}", family.name, Summary::of(&atcr));
+            }
             rows.push(c2t::bench::BenchRow {
                 family: family.name.clone(),
                 method: label.clone(),
                 atcr: Summary::of(&atcr),
                 seconds: Summary::of(&seconds),
                 gap: 0.0,
+                failed,
             });
         }
     }
