@@ -109,6 +109,18 @@ pub enum SolveError {
     Decode(#[from] DecodeError),
 }
 
+/// Where the search and the exact solver start: the warm-start plan, or the greedy one.
+/// Both plan with full information.
+fn start_plan(instance: &Instance, options: EnvOptions, warm: Option<&Plan>) -> Result<Plan, SolveError> {
+    if options.perception_radius.is_some() {
+        return Err(SolveError::FullInformationOnly);
+    }
+    match warm {
+        Some(plan) => Ok(plan.clone()),
+        None => Ok(rollout(instance, options, &mut GreedyPolicy)?.plan),
+    }
+}
+
 /// Solves an instance.
 pub fn solve(instance: &Instance, options: EnvOptions, solver: &Solver) -> Result<Rollout, SolveError> {
     solve_with_stop(instance, options, solver, &mut |_| true)
@@ -124,26 +136,14 @@ pub fn solve_with_stop(
 ) -> Result<Rollout, SolveError> {
     Ok(match solver {
         Solver::Search(search, warm) => {
-            if options.perception_radius.is_some() {
-                return Err(SolveError::FullInformationOnly);
-            }
-            let start = match warm {
-                Some(plan) => plan.clone(),
-                None => rollout(instance, options, &mut GreedyPolicy)?.plan,
-            };
+            let start = start_plan(instance, options, warm.as_ref())?;
             let plan = improve(instance, &start, search, keep_going);
             let env = crate::mdp::replay(instance, &plan, options)?;
             Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
         }
         #[cfg(feature = "exact")]
         Solver::Exact(mip, warm) => {
-            if options.perception_radius.is_some() {
-                return Err(SolveError::FullInformationOnly);
-            }
-            let start = match warm {
-                Some(plan) => plan.clone(),
-                None => rollout(instance, options, &mut GreedyPolicy)?.plan,
-            };
+            let start = start_plan(instance, options, warm.as_ref())?;
             let result = crate::exact::solve_mip(instance, mip, Some(&start))?;
             let env = crate::mdp::replay(instance, &result.plan, options)?;
             Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
