@@ -4,7 +4,7 @@
 # T80U4 and T100U4, as in the paper's scale tests; every other family at 2.0, as in its
 # structure tests), 100 instances each from seed 2026, which training never draws.
 #
-#   scripts/bench-models.sh MODEL_DIR... > table.md      (JSON goes to table.json beside it)
+#   scripts/bench-models.sh MODEL_DIR... > table.md     (JSON=1 for JSON; COUNT=N instances per family)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
@@ -24,4 +24,4 @@ solvers=(--solver greedy)
 for dir in "$@"; do
   solvers+=(--solver "$(basename "$dir")=model:$dir/model.c2t")
 done
-"$c2t" bench "${families[@]}" "${solvers[@]}" --count "$count" --seed 2026
+"$c2t" bench "${families[@]}" "${solvers[@]}" --count "$count" --seed 2026 ${JSON:+--json}
