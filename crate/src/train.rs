@@ -139,7 +139,11 @@ impl TrainConfig {
     pub fn from_toml(text: &str) -> Result<Self, TrainError> {
         let config: TrainConfig = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
         config.policy_config()?;
-        config.generators()?;
+        // Each data spec must be something the generator accepts; checked once here rather
+        // than on every batch.
+        for (i, (generator, _)) in config.generators()?.iter().enumerate() {
+            generate(generator, 0, 0).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+        }
         let positive = [
             ("epochs", config.epochs),
             ("instances_per_epoch", config.instances_per_epoch),
@@ -187,9 +191,7 @@ impl TrainConfig {
                 if !(spec.weight.is_finite() && spec.weight > 0.0) {
                     return Err(TrainError::Config(format!("data[{i}].weight must be positive")));
                 }
-                let config = GeneratorConfig::new(structure, spec.tasks, spec.uavs, spec.range);
-                generate(&config, 0, 0).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
-                Ok((config, spec.weight))
+                Ok((GeneratorConfig::new(structure, spec.tasks, spec.uavs, spec.range), spec.weight))
             })
             .collect()
     }
