@@ -61,7 +61,7 @@ impl Solution {
             for (p, &t) in route.iter().enumerate() {
                 self.place[t] = Some((r, p));
             }
-            self.lengths[r] = route_length(instance, route);
+            self.lengths[r] = route_length(instance, route.iter().copied());
         }
     }
 
@@ -112,9 +112,8 @@ impl Solution {
                 }
             }
         }
-        let mut trial = nodes.clone();
-        trial.insert(position, task);
-        if route_length(instance, &trial) > instance.uavs()[route].range + RANGE_TOLERANCE {
+        let trial = nodes[..position].iter().copied().chain([task]).chain(nodes[position..].iter().copied());
+        if route_length(instance, trial) > instance.uavs()[route].range + RANGE_TOLERANCE {
             return None;
         }
         Some(added)
@@ -125,7 +124,7 @@ impl Solution {
         for (p, &t) in self.routes[route].iter().enumerate().skip(position) {
             self.place[t] = Some((route, p));
         }
-        self.lengths[route] = route_length(instance, &self.routes[route]);
+        self.lengths[route] = route_length(instance, self.routes[route].iter().copied());
     }
 
     /// Removes the tasks and every visited task that depends on them, then any task whose
@@ -216,10 +215,11 @@ impl Solution {
     }
 }
 
-fn route_length(instance: &Instance, route: &[usize]) -> f64 {
+/// The closed route's length, summed leg by leg in route order as the validator sums it.
+fn route_length(instance: &Instance, route: impl IntoIterator<Item = usize>) -> f64 {
     let mut length = 0.0;
     let mut at = instance.base();
-    for &t in route {
+    for t in route {
         let next = instance.pos(t);
         length += at.distance(next);
         at = next;
