@@ -269,12 +269,9 @@ fn exact_solver(_: Option<f64>, _: Option<Plan>) -> Result<Solver, Failure> {
 /// For `c2t solve --solver exact`: solves, and prints the MIP's status, objective, bound
 /// and gap on stderr. `None` for the other solvers.
 #[cfg(feature = "exact")]
-fn solve_exact_reporting(instance: &Instance, solver: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
+fn solve_exact_reporting(instance: &Instance, env: EnvOptions, solver: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
     if let Solver::Exact(options, warm) = solver {
-        let start = match warm {
-            Some(plan) => plan.clone(),
-            None => c2t::rollout(instance, EnvOptions::default(), &mut c2t::GreedyPolicy)?.plan,
-        };
+        let start = c2t::solve::start_plan(instance, env, warm.as_ref())?;
         let started = Instant::now();
         let result = c2t::exact::solve_mip(instance, options, Some(&start))?;
         eprintln!(
@@ -294,7 +291,7 @@ fn solve_exact_reporting(instance: &Instance, solver: &Solver) -> Result<Option<
 }
 
 #[cfg(not(feature = "exact"))]
-fn solve_exact_reporting(_: &Instance, _: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
+fn solve_exact_reporting(_: &Instance, _: EnvOptions, _: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
     Ok(None)
 }
 
@@ -464,7 +461,7 @@ fn run_solve(args: SolveArgs) -> Outcome {
             return Err(Failure(format!("--warm-start: the plan is not valid for this instance: {}", report.violations[0])));
         }
     }
-    let outcome = match solve_exact_reporting(&instance, &solver)? {
+    let outcome = match solve_exact_reporting(&instance, options, &solver)? {
         Some(outcome) => outcome,
         None => solve_with_stop(&instance, options, &solver, &mut stopwatch(args.solver.time_limit, true))?,
     };

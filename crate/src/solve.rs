@@ -111,7 +111,7 @@ pub enum SolveError {
 
 /// Where the search and the exact solver start: the warm-start plan, or the greedy one.
 /// Both plan with full information.
-fn start_plan(instance: &Instance, options: EnvOptions, warm: Option<&Plan>) -> Result<Plan, SolveError> {
+pub fn start_plan(instance: &Instance, options: EnvOptions, warm: Option<&Plan>) -> Result<Plan, SolveError> {
     if options.perception_radius.is_some() {
         return Err(SolveError::FullInformationOnly);
     }
