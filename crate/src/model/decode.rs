@@ -7,6 +7,11 @@
 //! applied by the MDP. So the tensors never decide feasibility in f32: every plan is the
 //! core's and passes the validator by construction, and a batch leaves the device once
 //! per round.
+//!
+//! Decoding is `async` because WebGPU in the browser can read a tensor back only
+//! asynchronously; each round's reads (the chosen pairs, and what is inspected) are
+//! gathered into one tensor and read once. Native callers use the blocking wrappers
+//! ([`decode`], [`plan`]), which drive the same future to completion.
 
 use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, softmax};
@@ -101,8 +106,23 @@ pub struct PickView {
     pub probabilities: Vec<Vec<f32>>,
 }
 
-/// Decodes a batch of instances with the network.
+/// Decodes a batch of instances with the network, blocking until done. Not for a
+/// browser's WebGPU device, whose reads complete only when the page's event loop runs:
+/// use [`decode_async`] there.
 pub fn decode(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    env_options: EnvOptions,
+    selection: Selection,
+    inspect: bool,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
+    block_on(decode_async(network, config, instances, env_options, selection, inspect, device))
+}
+
+/// Decodes a batch of instances with the network.
+pub async fn decode_async(
     network: &PolicyNetwork,
     config: &PolicyConfig,
     instances: &[&Instance],
@@ -151,9 +171,21 @@ pub fn decode(
         let outputs = network.round(&encoded, inputs);
         let picked = allocate(outputs.logits, feasible, selection, inspect);
         log_probs = log_probs.add(picked.log_prob);
-        let choices = picked.choices.try_into_vec_as::<i64>().map_err(|e| DecodeError::Read(format!("{e:?}")))?;
+        // One read per round: the chosen pairs (exact as floats, being below 2^24), and
+        // what is inspected of the first instance.
+        let mut reads = Reads::default();
+        let choices_at = reads.push(picked.choices.float());
+        let history_at = match (inspect, outputs.history_attention) {
+            (true, Some(weights)) => Some(reads.push(weights.slice([0..1]))),
+            _ => None,
+        };
+        let probabilities_at: Vec<usize> = picked.first_probabilities.into_iter().map(|p| reads.push(p)).collect();
+        let values = reads.read().await?;
+        let choices: Vec<i64> = values[choices_at].iter().map(|&c| c as i64).collect();
         if inspect {
-            rounds.push(round_view(&envs[0], &choices[..uavs], outputs.history_attention, picked.first_probabilities, nodes)?);
+            let history = history_at.map(|at| values[at].as_slice());
+            let probabilities: Vec<&[f32]> = probabilities_at.iter().map(|&at| values[at].as_slice()).collect();
+            rounds.push(round_view(&envs[0], &choices[..uavs], history, &probabilities, nodes));
         }
         for (b, env) in envs.iter_mut().enumerate() {
             if env.is_done() {
@@ -169,7 +201,7 @@ pub fn decode(
             env.step(&action)?;
         }
     }
-    let inspection = if inspect { Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes())?) } else { None };
+    let inspection = if inspect { Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes()).await?) } else { None };
     let rollouts = envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
     Ok(Decoded { rollouts, log_probs, inspection })
 }
@@ -229,41 +261,61 @@ fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, 
     Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
 }
 
-fn read_floats<const D: usize>(tensor: Tensor<D>) -> Result<Vec<f32>, DecodeError> {
-    tensor.try_into_vec_as::<f32>().map_err(|e| DecodeError::Read(format!("{e:?}")))
+/// Tensors to bring back from the device in one read: each is flattened, all are
+/// concatenated, and the values come back split again in the order they were pushed.
+#[derive(Default)]
+struct Reads {
+    tensors: Vec<Tensor<1>>,
+    lengths: Vec<usize>,
 }
 
-fn rows(values: Vec<f32>, width: usize, take_rows: usize, take_columns: usize) -> Vec<Vec<f32>> {
+impl Reads {
+    /// Adds a tensor; returns its index in the values [`Reads::read`] returns.
+    fn push<const D: usize>(&mut self, tensor: Tensor<D>) -> usize {
+        let length = tensor.shape().num_elements();
+        self.tensors.push(tensor.reshape([length]));
+        self.lengths.push(length);
+        self.tensors.len() - 1
+    }
+
+    async fn read(self) -> Result<Vec<Vec<f32>>, DecodeError> {
+        if self.tensors.is_empty() {
+            return Ok(Vec::new());
+        }
+        let data = Tensor::cat(self.tensors, 0).into_data_async().await.map_err(|e| DecodeError::Read(format!("{e:?}")))?;
+        let values = data.convert::<f32>().into_vec::<f32>().map_err(|e| DecodeError::Read(format!("{e:?}")))?;
+        let mut rest = values.as_slice();
+        Ok(self
+            .lengths
+            .iter()
+            .map(|&length| {
+                let (head, tail) = rest.split_at(length);
+                rest = tail;
+                head.to_vec()
+            })
+            .collect())
+    }
+}
+
+fn rows(values: &[f32], width: usize, take_rows: usize, take_columns: usize) -> Vec<Vec<f32>> {
     values.chunks(width).take(take_rows).map(|r| r[..take_columns].to_vec()).collect()
 }
 
-fn round_view(
-    env: &Env<'_>,
-    choices: &[i64],
-    history_attention: Option<Tensor<3>>,
-    probabilities: Vec<Tensor<1>>,
-    nodes: usize,
-) -> Result<RoundView, DecodeError> {
+fn round_view(env: &Env<'_>, choices: &[i64], history_attention: Option<&[f32]>, probabilities: &[&[f32]], nodes: usize) -> RoundView {
     let instance = env.instance();
     let (n, m1) = (instance.num_uavs(), instance.num_nodes());
-    let history_attention = match history_attention {
-        Some(weights) => {
-            let [_, uavs, _] = weights.dims();
-            rows(read_floats(weights.slice([0..1]).reshape([uavs * nodes]))?, nodes, n, m1)
-        }
-        None => Vec::new(),
-    };
+    let history_attention = history_attention.map(|weights| rows(weights, nodes, n, m1)).unwrap_or_default();
     let mut picks = Vec::new();
     for (&choice, p) in choices.iter().zip(probabilities) {
         if choice >= 0 && !env.is_done() {
             let choice = choice as usize;
-            picks.push(PickView { uav: choice / nodes, node: choice % nodes, probabilities: rows(read_floats(p)?, nodes, n, m1) });
+            picks.push(PickView { uav: choice / nodes, node: choice % nodes, probabilities: rows(p, nodes, n, m1) });
         }
     }
-    Ok(RoundView { history_attention, picks })
+    RoundView { history_attention, picks }
 }
 
-fn inspection(
+async fn inspection(
     config: &PolicyConfig,
     encoded: &EncodedNodes,
     layers: &[LayerInspection],
@@ -273,26 +325,42 @@ fn inspection(
     let [_, nodes, _] = encoded.nodes.dims();
     let hops = config.channel_hops().unwrap_or(0);
     let channels = (1..=hops).flat_map(|r| [format!("succ-{r}"), format!("pred-{r}")]).collect();
-    let mut views = Vec::with_capacity(layers.len());
+    // Everything inspected of the encoder comes back in one read.
+    let mut reads = Reads::default();
+    let mut at = Vec::with_capacity(layers.len());
     for layer in layers {
-        let [_, heads, _, _] = layer.attention.dims();
-        let attention = read_floats(layer.attention.clone().slice([0..1]).reshape([heads * nodes * nodes]))?;
-        let attention = attention.chunks(nodes * nodes).map(|head| rows(head.to_vec(), nodes, m1, m1)).collect();
-        let message_norms = match &layer.message_norms {
-            Some(norms) => {
-                let [_, c, _] = norms.dims();
-                rows(read_floats(norms.clone().slice([0..1]).reshape([c * nodes]))?, nodes, c, m1)
-            }
-            None => Vec::new(),
-        };
-        views.push(LayerView {
-            channel_weights: layer.channel_weights.clone().map(read_floats).transpose()?.unwrap_or_default(),
-            mix: layer.mix.clone().map(read_floats).transpose()?.unwrap_or_default(),
-            message_norms,
-            attention,
-        });
+        let attention = reads.push(layer.attention.clone().slice([0..1]));
+        let norms = layer.message_norms.as_ref().map(|norms| (norms.dims()[1], reads.push(norms.clone().slice([0..1]))));
+        let weights = layer.channel_weights.clone().map(|w| reads.push(w));
+        let mix = layer.mix.clone().map(|m| reads.push(m));
+        at.push((attention, norms, weights, mix));
     }
+    let values = reads.read().await?;
+    let views = at
+        .into_iter()
+        .map(|(attention, norms, weights, mix)| LayerView {
+            channel_weights: weights.map(|i| values[i].clone()).unwrap_or_default(),
+            mix: mix.map(|i| values[i].clone()).unwrap_or_default(),
+            message_norms: norms.map(|(c, i)| rows(&values[i], nodes, c, m1)).unwrap_or_default(),
+            attention: values[attention].chunks(nodes * nodes).map(|head| rows(head, nodes, m1, m1)).collect(),
+        })
+        .collect();
     Ok(Inspection { channels, layers: views, rounds })
+}
+
+/// Drives a future to completion on this thread. The futures of decoding wait only on
+/// the device's reads, which a CPU backend completes at once, so a busy poll with a
+/// waker that does nothing is all that is needed.
+pub fn block_on<F: std::future::Future>(future: F) -> F::Output {
+    use std::task::{Context, Poll, Waker};
+    let mut future = std::pin::pin!(future);
+    let mut context = Context::from_waker(Waker::noop());
+    loop {
+        if let Poll::Ready(output) = future.as_mut().poll(&mut context) {
+            return output;
+        }
+        std::thread::yield_now();
+    }
 }
 
 /// The 8 symmetries of the unit square (rotations and reflections about its centre); each
@@ -335,9 +403,35 @@ pub struct InferenceOptions {
     pub symmetries: bool,
 }
 
-/// Plans one instance with the network: greedy decoding, plus sampling and symmetries if
-/// asked, keeping the best plan that passes the validator on the original instance (ties
-/// go to the plain greedy plan).
+/// Sampled episodes decoded together at most. The largest tensor of a decode, the encoder's
+/// attention, takes `chunk * heads * nodes^2 * 4` bytes: about 30 MiB at 201 nodes with the
+/// paper's 8 heads, within WebGPU's default 128 MiB buffer limit.
+const SAMPLE_CHUNK: usize = 24;
+
+/// Where the plan [`plan_async`] kept came from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum PlanSource {
+    /// Plain greedy decoding of the instance as given.
+    Greedy,
+    /// Greedy decoding of symmetry `k` of the square (`1..8`).
+    Symmetry { k: usize },
+    /// Sample `index` of symmetry `k` (`k = 0`: the instance as given).
+    Sample { k: usize, index: usize },
+}
+
+/// What [`plan_async`] returns: the best plan, where it came from, and on request the
+/// inspection of the plain greedy decoding.
+#[derive(Debug, Clone)]
+pub struct ModelPlan {
+    pub rollout: Rollout,
+    pub source: PlanSource,
+    /// The inspection of the plain greedy decoding of the instance as given (which is the
+    /// kept plan when `source` is [`PlanSource::Greedy`]).
+    pub inspection: Option<Inspection>,
+}
+
+/// Plans one instance with the network, blocking until done (see [`plan_async`]).
 pub fn plan(
     network: &PolicyNetwork,
     config: &PolicyConfig,
@@ -346,23 +440,53 @@ pub fn plan(
     options: InferenceOptions,
     device: &Device,
 ) -> Result<Rollout, DecodeError> {
+    block_on(plan_async(network, config, instance, env_options, options, false, device)).map(|p| p.rollout)
+}
+
+/// Plans one instance with the network: greedy decoding, plus sampling and symmetries if
+/// asked, keeping the best plan that passes the validator on the original instance (ties
+/// go to the plain greedy plan).
+pub async fn plan_async(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instance: &Instance,
+    env_options: EnvOptions,
+    options: InferenceOptions,
+    inspect: bool,
+    device: &Device,
+) -> Result<ModelPlan, DecodeError> {
     let views: Vec<Instance> = if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
     let view_refs: Vec<&Instance> = views.iter().collect();
-    let mut candidates = decode(network, config, &view_refs, env_options, Selection::Greedy, false, device)?.rollouts;
+    let greedy = decode_async(network, config, &view_refs, env_options, Selection::Greedy, inspect, device).await?;
+    let inspection = greedy.inspection;
+    let mut candidates: Vec<(PlanSource, Rollout)> = greedy
+        .rollouts
+        .into_iter()
+        .enumerate()
+        .map(|(k, r)| (if k == 0 { PlanSource::Greedy } else { PlanSource::Symmetry { k } }, r))
+        .collect();
     if options.samples > 0 {
         let repeated: Vec<&Instance> = view_refs.iter().flat_map(|v| std::iter::repeat_n(*v, options.samples)).collect();
-        candidates.extend(decode(network, config, &repeated, env_options, Selection::Sample, false, device)?.rollouts);
+        // In chunks, so that the attention tensors stay within a WebGPU buffer's limits.
+        for (c, chunk) in repeated.chunks(SAMPLE_CHUNK).enumerate() {
+            let sampled = decode_async(network, config, chunk, env_options, Selection::Sample, false, device).await?;
+            candidates.extend(sampled.rollouts.into_iter().enumerate().map(|(i, r)| {
+                let i = c * SAMPLE_CHUNK + i;
+                (PlanSource::Sample { k: i / options.samples, index: i % options.samples }, r)
+            }));
+        }
     }
-    let mut best: Option<Rollout> = None;
-    for candidate in candidates {
+    let mut best: Option<(PlanSource, Rollout)> = None;
+    for (source, candidate) in candidates {
         let report = validate(instance, &candidate.plan);
-        if report.is_valid() && best.as_ref().is_none_or(|b| report.metrics.reward > b.reward) {
+        if report.is_valid() && best.as_ref().is_none_or(|(_, b)| report.metrics.reward > b.reward) {
             // Replay on the original instance, so that the trace's positions are its own.
             let env = crate::mdp::replay(instance, &candidate.plan, env_options).or_else(|_| crate::mdp::replay(instance, &candidate.plan, EnvOptions::default()))?;
-            best = Some(Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() });
+            best = Some((source, Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }));
         }
     }
     // The identity view's greedy plan was made by the MDP on the original instance, so
     // `best` is always set; the fallback keeps this free of panics all the same.
-    best.ok_or(DecodeError::Mdp(MdpError::Finished))
+    let (source, rollout) = best.ok_or(DecodeError::Mdp(MdpError::Finished))?;
+    Ok(ModelPlan { rollout, source, inspection })
 }

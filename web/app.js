@@ -1,0 +1,805 @@
+// The planner page: the user's work (an instance and its plans), editing with undo,
+// files, persistence across reloads, the planning worker, the animation and the
+// attention views. The core (pkg/, built from web/src/lib.rs) does everything that is
+// about instances and plans: generating, checking, reading and writing files; the
+// worker (worker.js) runs the solvers.
+import init, * as core from '../pkg/c2t_web.js';
+import { MapView } from './map.js';
+import { timeline, remainingAt, colour } from './timeline.js';
+import * as edit from './editor.js';
+import { renderLayers, renderNode, renderRound } from './attention.js';
+
+const $ = (id) => document.getElementById(id);
+const STORAGE_KEY = 'c2t.work.v1';
+const DEFAULT_SETUP = { preset: 'T50U3', structure: 'mixed', tasks: 50, uavs: 3, range: 1.8, seed: 1 };
+
+// The user's work. Plans belong to the instance they were made for; an edit starts a new
+// state whose plans are empty, and undo brings the old instance back with its plans.
+let work = { instance: null, plans: [], shown: -1, compare: -1 };
+const history = new edit.History();
+// What is on screen, not part of the work.
+const screen = { t: 0, playing: false, selected: null, labels: false, pick: 0, layer: -1, drag: null, preview: null };
+let mapView;
+let models = [];
+let presets = [];
+let planning = null; // the request in flight, if any
+const lines = new WeakMap(); // plan result -> timeline
+
+// ---------------------------------------------------------------- messages
+
+function say(text, kind = 'info') {
+  const status = $('status');
+  status.textContent = text;
+  status.className = kind;
+}
+
+function errorText(error) {
+  return error?.message ?? String(error);
+}
+
+// ---------------------------------------------------------------- work and history
+
+function lineOf(entry) {
+  if (!entry) return null;
+  if (!lines.has(entry.result)) lines.set(entry.result, timeline(work.instance, entry.result.trace));
+  return lines.get(entry.result);
+}
+
+// Replaces the work, recording the old one for undo.
+function commit(next) {
+  history.record(work);
+  work = next;
+  afterChange();
+}
+
+function afterChange({ keepTime = false } = {}) {
+  if (!keepTime) {
+    screen.t = 0;
+    screen.playing = false;
+  }
+  if (screen.selected != null && (!work.instance || screen.selected > work.instance.tasks.length)) screen.selected = null;
+  save();
+  renderAll();
+}
+
+// Checks an edited instance with the core; says why when it is refused.
+function checked(candidate) {
+  try {
+    return core.checkInstance(candidate);
+  } catch (error) {
+    say(errorText(error), 'error');
+    return null;
+  }
+}
+
+function editInstance(candidate, message) {
+  const instance = checked(candidate);
+  if (!instance) return false;
+  commit({ instance, plans: [], shown: -1, compare: -1 });
+  if (message) say(message);
+  return true;
+}
+
+function undo() {
+  const previous = history.undo(work);
+  if (!previous) return say('Nothing to undo.');
+  work = previous;
+  afterChange();
+  say('Undone.');
+}
+
+function redo() {
+  const next = history.redo(work);
+  if (!next) return say('Nothing to redo.');
+  work = next;
+  afterChange();
+  say('Redone.');
+}
+
+// ---------------------------------------------------------------- persistence
+
+// Saves the work in localStorage: all of it if it fits, else without the attention
+// (large), else the instance alone, saying so rather than losing it quietly.
+function save() {
+  if (!work.instance) return;
+  const plans = (keepInspection) => work.plans.map((p) => ({ ...p, result: keepInspection ? p.result : { ...p.result, inspection: undefined } }));
+  const attempts = [
+    () => ({ ...work, plans: plans(true) }),
+    () => ({ ...work, plans: plans(false) }),
+    () => ({ instance: work.instance, plans: [], shown: -1, compare: -1 }),
+  ];
+  for (const [i, attempt] of attempts.entries()) {
+    try {
+      localStorage.setItem(STORAGE_KEY, JSON.stringify(attempt()));
+      if (i === 2 && work.plans.length > 0) say('The browser\'s storage is full: after a reload only the instance will be back, not its plans.', 'warning');
+      return;
+    } catch {
+      // Too large for the storage: try a smaller form.
+    }
+  }
+  say('The browser would not store the instance; save it to a file (Save instance) to keep it.', 'warning');
+}
+
+function restore() {
+  const text = localStorage.getItem(STORAGE_KEY);
+  if (!text) return null;
+  try {
+    const stored = JSON.parse(text);
+    const instance = core.checkInstance(stored.instance);
+    const plans = Array.isArray(stored.plans) ? stored.plans.filter((p) => p?.result?.trace && p?.result?.plan) : [];
+    return { instance, plans, shown: Math.min(stored.shown ?? -1, plans.length - 1), compare: Math.min(stored.compare ?? -1, plans.length - 1) };
+  } catch (error) {
+    // Keep the unreadable text aside rather than overwrite it with new work.
+    localStorage.setItem(`${STORAGE_KEY}.unreadable`, text);
+    say(`The work saved in this browser could not be read (${errorText(error)}); it is kept under "${STORAGE_KEY}.unreadable".`, 'warning');
+    return null;
+  }
+}
+
+// ---------------------------------------------------------------- generating and links
+
+function setupFromForm() {
+  const number = (id) => Number($(id).value);
+  return { preset: $('preset').value, structure: $('structure').value, tasks: number('tasks'), uavs: number('uavs'), range: number('range'), seed: number('seed') };
+}
+
+function fillForm(setup) {
+  $('preset').value = setup.preset ?? '';
+  $('structure').value = setup.structure;
+  $('tasks').value = setup.tasks;
+  $('uavs').value = setup.uavs;
+  $('range').value = setup.range;
+  $('seed').value = setup.seed;
+}
+
+function generateFrom(setup) {
+  if (!Number.isInteger(setup.tasks) || setup.tasks < 1) throw new Error('Tasks must be a whole number of at least 1.');
+  if (!Number.isInteger(setup.uavs) || setup.uavs < 1) throw new Error('UAVs must be a whole number of at least 1.');
+  return core.generate(setup.structure, setup.tasks, setup.uavs, setup.range, setup.seed);
+}
+
+function setupToHash(setup) {
+  const params = new URLSearchParams();
+  if (setup.preset) params.set('preset', setup.preset);
+  else for (const key of ['structure', 'tasks', 'uavs', 'range']) params.set(key, String(setup[key]));
+  params.set('seed', String(setup.seed));
+  return `#${params}`;
+}
+
+function setupFromHash(hash) {
+  const params = new URLSearchParams(hash.replace(/^#/, ''));
+  if (!params.has('seed')) return null;
+  const seed = Number(params.get('seed'));
+  if (params.has('preset')) {
+    const preset = presets.find((p) => p.name.toLowerCase() === params.get('preset').toLowerCase());
+    if (!preset) throw new Error(`The link names an unknown preset "${params.get('preset')}".`);
+    return { preset: preset.name, structure: preset.structure, tasks: preset.tasks, uavs: preset.uavs, range: preset.range, seed };
+  }
+  return { preset: '', structure: params.get('structure') ?? 'mixed', tasks: Number(params.get('tasks')), uavs: Number(params.get('uavs')), range: Number(params.get('range')), seed };
+}
+
+// ---------------------------------------------------------------- the planning worker
+
+class PlanningWorker {
+  constructor() {
+    this.next = 1;
+    this.pending = new Map();
+    this.start();
+  }
+
+  start() {
+    this.worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
+    this.worker.onmessage = ({ data }) => {
+      const request = this.pending.get(data.id);
+      if (!request) return;
+      if (data.progress) return request.progress(data.progress);
+      this.pending.delete(data.id);
+      if (data.ok) request.resolve(data.result);
+      else request.reject(new Error(data.error));
+    };
+    this.worker.onerror = (event) => this.failAll(new Error(`the planning worker failed: ${event.message ?? 'unknown error'}`));
+  }
+
+  failAll(error) {
+    for (const request of this.pending.values()) request.reject(error);
+    this.pending.clear();
+  }
+
+  request(message, progress = () => {}) {
+    const id = this.next++;
+    return new Promise((resolve, reject) => {
+      this.pending.set(id, { resolve, reject, progress });
+      this.worker.postMessage({ id, ...message });
+    });
+  }
+
+  // Stops whatever runs; the models are loaded again on the next request.
+  restart(reason) {
+    this.worker.terminate();
+    this.failAll(new Error(reason));
+    this.start();
+  }
+}
+
+let worker = null;
+const planningWorker = () => (worker ??= new PlanningWorker());
+
+function solverChoice() {
+  const value = $('solver').value;
+  const model = models.find((m) => `model:${m.id}` === value);
+  return model ? { kind: 'model', model } : { kind: value };
+}
+
+function showProgress(p) {
+  const bar = $('progress');
+  const text = $('progress-text');
+  bar.hidden = false;
+  if (p.phase === 'download') {
+    if (p.total > 0) {
+      bar.max = p.total;
+      bar.value = p.loaded;
+    } else bar.removeAttribute('value');
+    text.textContent = `Loading the model: ${(p.loaded / 1e6).toFixed(1)}${p.total ? ` of ${(p.total / 1e6).toFixed(1)}` : ''} MB`;
+  } else if (p.phase === 'load') {
+    bar.removeAttribute('value');
+    text.textContent = `Setting the model up on ${p.webgpu ? 'WebGPU' : 'the CPU'}…`;
+  } else if (p.phase === 'plan') {
+    bar.removeAttribute('value');
+    text.textContent = `Planning on ${p.backend === 'webgpu' ? 'WebGPU' : 'the CPU'}…`;
+  } else if (p.phase === 'search') {
+    const limit = Number($('time-limit').value) * 1000;
+    bar.max = limit;
+    bar.value = Math.min(limit, p.elapsedMs);
+    text.textContent = `Search: iteration ${p.iteration}, best reward ${p.bestReward.toFixed(1)}, ${(p.elapsedMs / 1000).toFixed(1)} s`;
+  }
+}
+
+async function plan() {
+  if (!work.instance || planning) return;
+  const instance = work.instance;
+  const choice = solverChoice();
+  let message;
+  let label;
+  if (choice.kind === 'model') {
+    const sample = $('decoding').value === 'sample';
+    const samples = sample ? Number($('samples').value) : 0;
+    if (sample && !(Number.isInteger(samples) && samples >= 1)) return say('N must be a whole number of at least 1.', 'error');
+    const symmetries = $('symmetries').checked;
+    message = { type: 'plan-model', url: choice.model.file, backend: $('backend').value, instance, options: { samples, symmetries, inspect: true } };
+    label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
+  } else if (choice.kind === 'search') {
+    const seconds = Number($('time-limit').value);
+    if (!(seconds > 0)) return say('The time limit must be a positive number of seconds.', 'error');
+    message = { type: 'solve', instance, request: { solver: 'search', seed: Number($('search-seed').value), timeLimitMs: seconds * 1000 } };
+    label = `Search, ${seconds} s`;
+  } else {
+    message = { type: 'solve', instance, request: { solver: choice.kind, seed: 0 } };
+    label = choice.kind === 'greedy' ? 'Greedy' : choice.kind;
+  }
+  planning = message;
+  $('plan').disabled = true;
+  $('cancel').hidden = false;
+  $('progress-text').textContent = 'Planning…';
+  say(`Planning with ${label}…`);
+  try {
+    const result = await planningWorker().request(message, showProgress);
+    if (work.instance !== instance) {
+      say('The instance changed while planning; that plan was for the old one and is not shown.', 'warning');
+      return;
+    }
+    const entry = { label, solver: choice.kind, result };
+    work = { ...work, plans: [...work.plans, entry], shown: work.plans.length, compare: work.compare };
+    afterChange();
+    const backend = result.backend ? ` on ${result.backend === 'webgpu' ? 'WebGPU' : 'the CPU'}` : '';
+    say(`${label}: ATCR ${result.report.metrics.atcr.toFixed(2)}% in ${result.planningMs.toFixed(0)} ms${backend}.`);
+    if (result.backend) {
+      const wanted = $('backend').value === 'auto';
+      $('backend-label').textContent = `Model backend: ${result.backend === 'webgpu' ? 'WebGPU' : 'CPU (wasm)'}${wanted && result.backend !== 'webgpu' ? ' — this browser gave no WebGPU adapter' : ''}.`;
+      $('backend-label').dataset.backend = result.backend;
+    }
+  } catch (error) {
+    say(`Planning failed: ${errorText(error)}`, 'error');
+  } finally {
+    planning = null;
+    $('plan').disabled = false;
+    $('cancel').hidden = true;
+    $('progress').hidden = true;
+    $('progress-text').textContent = '';
+  }
+}
+
+// ---------------------------------------------------------------- files
+
+function download(name, text) {
+  const url = URL.createObjectURL(new Blob([text], { type: 'application/json' }));
+  const a = document.createElement('a');
+  a.href = url;
+  a.download = name;
+  document.body.append(a);
+  a.click();
+  a.remove();
+  setTimeout(() => URL.revokeObjectURL(url), 1000);
+}
+
+async function openInstance(file) {
+  try {
+    const instance = core.parseInstance(await file.text());
+    commit({ instance, plans: [], shown: -1, compare: -1 });
+    say(`Opened ${file.name}.`);
+  } catch (error) {
+    say(`${file.name}: ${errorText(error)} — the current work is unchanged.`, 'error');
+  }
+}
+
+async function openPlan(file) {
+  if (!work.instance) return;
+  try {
+    const result = core.importPlan(work.instance, await file.text());
+    result.planningMs = NaN;
+    work = { ...work, plans: [...work.plans, { label: `File ${file.name}`, solver: 'file', result }], shown: work.plans.length };
+    afterChange();
+    say(`Opened ${file.name}.`);
+  } catch (error) {
+    say(`${file.name}: ${errorText(error)} — the current work is unchanged.`, 'error');
+  }
+}
+
+// ---------------------------------------------------------------- the map and editing
+
+function editing() {
+  return $('edit-mode').checked;
+}
+
+function onPointerDown(event) {
+  if (!work.instance) return;
+  const point = mapView.toMap(event);
+  const node = mapView.nodeAt(work.instance, point);
+  if (!editing()) {
+    screen.selected = node;
+    renderAll();
+    return;
+  }
+  mapView.canvas.setPointerCapture(event.pointerId);
+  if (event.shiftKey && node) {
+    screen.drag = { kind: 'link', from: node, to: point };
+  } else if (node != null) {
+    screen.drag = { kind: 'move', node, moved: false };
+    screen.selected = node;
+  } else {
+    const added = editInstance(edit.addTask(work.instance, point), null);
+    if (added) {
+      screen.selected = work.instance.tasks.length;
+      say(`Added task ${screen.selected}.`);
+    }
+  }
+  renderAll();
+}
+
+function onPointerMove(event) {
+  const drag = screen.drag;
+  if (!drag) return;
+  const point = mapView.toMap(event);
+  if (drag.kind === 'link') drag.to = point;
+  else {
+    drag.moved = true;
+    screen.preview = edit.moveNode(work.instance, drag.node, point);
+  }
+  drawMap();
+}
+
+function onPointerUp(event) {
+  const drag = screen.drag;
+  screen.drag = null;
+  if (!drag) return;
+  if (drag.kind === 'link') {
+    const target = mapView.nodeAt(work.instance, mapView.toMap(event));
+    if (target && target !== drag.from) {
+      const { instance, added } = edit.toggleDependency(work.instance, drag.from, target);
+      editInstance(instance, added ? `Task ${target} now needs task ${drag.from} first.` : `Removed the dependency ${drag.from} → ${target}.`);
+    } else if (target === 0) say('The base takes no part in dependencies.', 'error');
+  } else if (drag.moved && screen.preview) {
+    const moved = screen.preview;
+    screen.preview = null;
+    editInstance(moved, drag.node === 0 ? 'Moved the base.' : `Moved task ${drag.node}.`);
+  }
+  screen.preview = null;
+  renderAll();
+}
+
+function deleteSelected() {
+  if (!editing()) return say('Turn on edit mode (E) to delete tasks.');
+  if (!screen.selected) return say('Select a task first.');
+  const id = screen.selected;
+  if (editInstance(edit.deleteTask(work.instance, id), `Deleted task ${id}.`)) screen.selected = null;
+  renderAll();
+}
+
+// ---------------------------------------------------------------- playback
+
+const shownPlan = () => work.plans[work.shown] ?? null;
+
+function rounds() {
+  return lineOf(shownPlan())?.rounds ?? 0;
+}
+
+function setTime(t) {
+  screen.t = Math.max(0, Math.min(rounds(), t));
+  renderPlayback();
+}
+
+function play() {
+  if (rounds() === 0) return;
+  if (screen.playing) {
+    screen.playing = false;
+    renderPlayback();
+    return;
+  }
+  if (screen.t >= rounds()) screen.t = 0;
+  screen.playing = true;
+  let last = performance.now();
+  const frame = (now) => {
+    if (!screen.playing) return;
+    const speed = Number($('speed').value);
+    screen.t = Math.min(rounds(), screen.t + ((now - last) / 1000) * speed);
+    last = now;
+    if (screen.t >= rounds()) screen.playing = false;
+    renderPlayback();
+    if (screen.playing) requestAnimationFrame(frame);
+  };
+  requestAnimationFrame(frame);
+  renderPlayback();
+}
+
+// ---------------------------------------------------------------- rendering
+
+function drawMap() {
+  const instance = screen.preview ?? work.instance;
+  const entry = shownPlan();
+  const compare = work.plans[work.compare] && work.compare !== work.shown ? work.plans[work.compare] : null;
+  const inspection = entry?.result.inspection;
+  let highlights = null;
+  if (inspection && screen.selected != null && !editing()) {
+    highlights = renderNode($('node-view'), inspection, layerIndex(inspection), screen.selected);
+  } else if ($('node-view')) $('node-view').innerHTML = inspection ? '<p class="note">Click a task to see what the encoder does there.</p>' : '';
+  mapView.draw({
+    instance,
+    line: screen.preview ? null : lineOf(entry),
+    compare: screen.preview ? null : lineOf(compare),
+    t: screen.t,
+    selected: screen.selected,
+    labels: screen.labels,
+    highlights,
+    link: screen.drag?.kind === 'link' ? { from: screen.drag.from, to: screen.drag.to } : null,
+  });
+}
+
+function layerIndex(inspection) {
+  const layers = inspection.layers.length;
+  return screen.layer < 0 || screen.layer >= layers ? layers - 1 : screen.layer;
+}
+
+function renderPlayback() {
+  const total = rounds();
+  const round = Math.floor(screen.t + 1e-9);
+  $('scrubber').max = String(total);
+  $('scrubber').value = String(round);
+  $('round-label').textContent = `Round ${round} of ${total}`;
+  $('play').textContent = screen.playing ? 'Pause' : 'Play';
+  const line = lineOf(shownPlan());
+  const bars = $('range-bars');
+  if (line && work.instance) {
+    bars.innerHTML = work.instance.uavs
+      .map((uav, u) => {
+        const left = remainingAt(line, u, screen.t);
+        const share = Math.max(0, Math.min(1, left / uav.range));
+        return `<div class="range-bar"><span class="name" style="color:${colour(u)}">UAV ${u}</span><span class="track"><span style="width:${(100 * share).toFixed(1)}%;background:${colour(u)}"></span></span><span class="value">${left.toFixed(3)} / ${uav.range}</span></div>`;
+      })
+      .join('');
+  } else bars.innerHTML = '';
+  renderRoundView();
+  drawMap();
+}
+
+function renderRoundView() {
+  const entry = shownPlan();
+  const inspection = entry?.result.inspection;
+  const container = $('round-view');
+  if (!inspection) return;
+  if (entry.result.source && entry.result.source.kind !== 'greedy') {
+    const from = entry.result.source.kind === 'symmetry' ? `symmetry ${entry.result.source.k} of the square` : `sample ${entry.result.source.index + 1}${entry.result.source.k ? ` of symmetry ${entry.result.source.k}` : ''}`;
+    container.innerHTML = `<p class="note">The kept plan came from ${from}; the attention shown is that of the plain greedy decoding, whose rounds differ from this plan's, so no per-round decision is shown.</p>`;
+    return;
+  }
+  const round = Math.max(1, Math.min(inspection.rounds.length, Math.floor(screen.t + 1e-9) || 1));
+  renderRound(container, inspection, round, screen.pick);
+  container.querySelectorAll('button[data-pick]').forEach((b) => b.addEventListener('click', () => {
+    screen.pick = Number(b.dataset.pick);
+    renderRoundView();
+  }));
+}
+
+function renderInstancePanel() {
+  const instance = work.instance;
+  if (!instance) return;
+  const deps = instance.dependencies.length;
+  $('instance-summary').textContent = `${instance.name || 'unnamed'}: ${instance.tasks.length} tasks, ${deps} dependencies, ${instance.uavs.length} UAVs.`;
+  $('uav-count').value = instance.uavs.length;
+  const ranges = $('uav-ranges');
+  ranges.innerHTML = instance.uavs.map((u, i) => `<label style="color:${colour(i)}">UAV ${i} range <input type="number" min="0.01" step="0.1" data-uav="${i}" value="${u.range}"></label>`).join('');
+  ranges.querySelectorAll('input').forEach((input) => input.addEventListener('change', () => {
+    const range = Number(input.value);
+    editInstance(edit.setRange(work.instance, Number(input.dataset.uav), range), `UAV ${input.dataset.uav} now has range ${range}.`);
+  }));
+  const selected = screen.selected;
+  $('reward-label').hidden = !(editing() && selected);
+  if (editing() && selected) $('reward').value = instance.tasks[selected - 1].reward;
+  $('undo').disabled = history.past.length === 0;
+  $('redo').disabled = history.future.length === 0;
+  $('delete-task').disabled = !(editing() && selected);
+  $('map').classList.toggle('editing', editing());
+}
+
+function renderResults() {
+  const body = $('results').querySelector('tbody');
+  body.innerHTML = work.plans
+    .map((p, i) => {
+      const m = p.result.report.metrics;
+      const time = Number.isFinite(p.result.planningMs) ? `${p.result.planningMs.toFixed(0)} ms` : '—';
+      return `<tr data-plan="${i}"><td><input type="radio" name="show" value="${i}" ${i === work.shown ? 'checked' : ''} aria-label="Show ${p.label}"></td>`
+        + `<td><input type="radio" name="compare" value="${i}" ${i === work.compare ? 'checked' : ''} aria-label="Compare with ${p.label}"></td>`
+        + `<td>${p.label}${p.result.backend ? ` <small>(${p.result.backend})</small>` : ''}</td><td class="atcr">${m.atcr.toFixed(2)}%</td><td>${m.tasks_done} of ${m.tasks}</td><td>${m.rounds}</td><td>${time}</td></tr>`;
+    })
+    .join('');
+  if (work.plans.length > 1) body.insertAdjacentHTML('beforeend', '<tr><td></td><td><input type="radio" name="compare" value="-1" aria-label="Compare with nothing"></td><td colspan="5">no comparison</td></tr>');
+  body.querySelectorAll('input[name=show]').forEach((r) => r.addEventListener('change', () => {
+    work = { ...work, shown: Number(r.value) };
+    afterChange();
+  }));
+  body.querySelectorAll('input[name=compare]').forEach((r) => r.addEventListener('change', () => {
+    work = { ...work, compare: Number(r.value) };
+    afterChange({ keepTime: true });
+  }));
+  const entry = shownPlan();
+  const distances = $('distances');
+  if (!entry) {
+    distances.innerHTML = '';
+    return;
+  }
+  const m = entry.result.report.metrics;
+  const other = work.plans[work.compare] && work.compare !== work.shown ? work.plans[work.compare] : null;
+  const versus = other ? ` Compared with ${other.label}: ${(m.atcr - other.result.report.metrics.atcr >= 0 ? '+' : '')}${(m.atcr - other.result.report.metrics.atcr).toFixed(2)} points ATCR, ${m.tasks_done - other.result.report.metrics.tasks_done >= 0 ? '+' : ''}${m.tasks_done - other.result.report.metrics.tasks_done} tasks.` : '';
+  distances.innerHTML = `<p id="result-summary"><strong>${entry.label}</strong>: ATCR ${m.atcr.toFixed(2)}%, ${m.tasks_done} of ${m.tasks} tasks, ${m.rounds} rounds.${versus}</p>`
+    + `<ul>${m.distance.map((d, u) => `<li style="color:${colour(u)}">UAV ${u}: distance ${d.toFixed(3)} of ${work.instance.uavs[u].range}</li>`).join('')}</ul>`;
+}
+
+function renderAttention() {
+  const inspection = shownPlan()?.result.inspection;
+  $('attention').hidden = Boolean(inspection);
+  $('attention-detail').hidden = !inspection;
+  if (!inspection) {
+    $('attention').innerHTML = shownPlan()?.solver === 'model'
+      ? '<p class="note">The attention of this plan was not kept (it is not stored across reloads when the browser\'s storage is short); plan again to see it.</p>'
+      : '<p class="note">Plan with a model to see its attention.</p>';
+    return;
+  }
+  const select = $('layer');
+  select.innerHTML = inspection.layers.map((_, l) => `<option value="${l}">${l + 1}</option>`).join('');
+  select.value = String(layerIndex(inspection));
+  renderLayers($('layers'), inspection);
+}
+
+function renderAll() {
+  renderInstancePanel();
+  renderResults();
+  renderAttention();
+  renderPlayback();
+}
+
+// ---------------------------------------------------------------- wiring
+
+function wire() {
+  $('preset').addEventListener('change', () => {
+    const preset = presets.find((p) => p.name === $('preset').value);
+    if (preset) fillForm({ ...preset, preset: preset.name, seed: Number($('seed').value) });
+  });
+  for (const id of ['structure', 'tasks', 'uavs', 'range']) $(id).addEventListener('input', () => ($('preset').value = ''));
+  $('generate-form').addEventListener('submit', (event) => {
+    event.preventDefault();
+    try {
+      const setup = setupFromForm();
+      const instance = generateFrom(setup);
+      commit({ instance, plans: [], shown: -1, compare: -1 });
+      say(`Generated ${instance.name}.`);
+    } catch (error) {
+      say(`Could not generate: ${errorText(error)}`, 'error');
+    }
+  });
+  $('share').addEventListener('click', () => {
+    const url = new URL(location.href);
+    url.hash = setupToHash(setupFromForm());
+    const field = $('share-url');
+    field.hidden = false;
+    field.value = url.toString();
+    field.select();
+    navigator.clipboard?.writeText(url.toString()).then(() => say('Link copied: it regenerates this setup.'), () => say('Copy the link from the field below the buttons.'));
+  });
+  $('edit-mode').addEventListener('change', () => {
+    screen.drag = null;
+    renderAll();
+  });
+  $('new-drawing').addEventListener('click', () => {
+    if (editInstance(edit.emptyInstance(), 'A new, empty instance: turn on edit mode and click the map to add tasks (undo brings the old one back).')) {
+      $('edit-mode').checked = true;
+      renderAll();
+    }
+  });
+  $('undo').addEventListener('click', undo);
+  $('redo').addEventListener('click', redo);
+  $('delete-task').addEventListener('click', deleteSelected);
+  $('reward').addEventListener('change', () => {
+    if (screen.selected) editInstance(edit.setReward(work.instance, screen.selected, Number($('reward').value)), `Task ${screen.selected} now has reward ${$('reward').value}.`);
+  });
+  $('uav-count').addEventListener('change', () => {
+    const count = Number($('uav-count').value);
+    if (!Number.isInteger(count) || count < 1) return say('The number of UAVs must be a whole number of at least 1.', 'error');
+    editInstance(edit.setUavCount(work.instance, count), `The team now has ${count} UAVs.`);
+  });
+  $('instance-file').addEventListener('change', async (event) => {
+    const file = event.target.files[0];
+    if (file) await openInstance(file);
+    event.target.value = '';
+  });
+  $('plan-file').addEventListener('change', async (event) => {
+    const file = event.target.files[0];
+    if (file) await openPlan(file);
+    event.target.value = '';
+  });
+  $('export-instance').addEventListener('click', () => {
+    try {
+      download(`${work.instance.name || 'instance'}.json`, core.instanceJson(work.instance));
+    } catch (error) {
+      say(errorText(error), 'error');
+    }
+  });
+  $('export-plan').addEventListener('click', () => {
+    const entry = shownPlan();
+    if (!entry) return say('There is no plan to save yet.');
+    download(`${work.instance.name || 'instance'}-plan.json`, core.planJson(entry.result.plan));
+  });
+
+  const canvas = $('map');
+  canvas.addEventListener('pointerdown', onPointerDown);
+  canvas.addEventListener('pointermove', onPointerMove);
+  canvas.addEventListener('pointerup', onPointerUp);
+  canvas.addEventListener('pointercancel', () => {
+    screen.drag = null;
+    screen.preview = null;
+    drawMap();
+  });
+
+  $('solver').addEventListener('change', renderSolverOptions);
+  $('decoding').addEventListener('change', renderSolverOptions);
+  $('backend').addEventListener('change', () => {
+    // The device is chosen once per worker: a new worker picks the new backend.
+    if (worker) worker.restart('the backend changed');
+  });
+  $('plan').addEventListener('click', plan);
+  $('cancel').addEventListener('click', () => {
+    worker?.restart('cancelled');
+  });
+
+  $('start').addEventListener('click', () => setTime(0));
+  $('end').addEventListener('click', () => setTime(rounds()));
+  $('back').addEventListener('click', () => setTime(Math.ceil(screen.t - 1e-9) - 1));
+  $('forward').addEventListener('click', () => setTime(Math.floor(screen.t + 1e-9) + 1));
+  $('play').addEventListener('click', play);
+  $('scrubber').addEventListener('input', () => {
+    screen.playing = false;
+    setTime(Number($('scrubber').value));
+  });
+  $('layer').addEventListener('change', () => {
+    screen.layer = Number($('layer').value);
+    drawMap();
+  });
+
+  document.addEventListener('keydown', (event) => {
+    const typing = ['INPUT', 'SELECT', 'TEXTAREA'].includes(event.target.tagName) && event.target.type !== 'range' && event.target.type !== 'checkbox' && event.target.type !== 'radio';
+    if (typing) return;
+    const key = event.key;
+    const ctrl = event.ctrlKey || event.metaKey;
+    if (ctrl && key.toLowerCase() === 'z') {
+      event.preventDefault();
+      return event.shiftKey ? redo() : undo();
+    }
+    if (ctrl && key.toLowerCase() === 'y') {
+      event.preventDefault();
+      return redo();
+    }
+    if (ctrl || event.altKey) return;
+    if (key === ' ') {
+      event.preventDefault();
+      play();
+    } else if (key === 'ArrowRight') {
+      event.preventDefault();
+      setTime(Math.floor(screen.t + 1e-9) + 1);
+    } else if (key === 'ArrowLeft') {
+      event.preventDefault();
+      setTime(Math.ceil(screen.t - 1e-9) - 1);
+    } else if (key === 'Home') setTime(0);
+    else if (key === 'End') setTime(rounds());
+    else if (key === 'e' || key === 'E') {
+      $('edit-mode').checked = !$('edit-mode').checked;
+      screen.drag = null;
+      renderAll();
+    } else if (key === 'l' || key === 'L') {
+      screen.labels = !screen.labels;
+      drawMap();
+    } else if (key === 'Delete' || key === 'Backspace') {
+      event.preventDefault();
+      deleteSelected();
+    }
+  });
+}
+
+function renderSolverOptions() {
+  const choice = solverChoice();
+  $('model-options').hidden = choice.kind !== 'model';
+  $('search-options').hidden = choice.kind !== 'search';
+  $('samples-label').hidden = $('decoding').value !== 'sample';
+}
+
+async function main() {
+  mapView = new MapView($('map'));
+  say('Loading the planner…');
+  try {
+    await init();
+  } catch (error) {
+    say(`The planner could not load (${errorText(error)}). Build it with the README's main command, which writes pkg/.`, 'error');
+    return;
+  }
+  presets = core.presets();
+  $('preset').insertAdjacentHTML('beforeend', presets.map((p) => `<option value="${p.name}">${p.name}</option>`).join(''));
+  try {
+    const response = await fetch('models/index.json');
+    if (!response.ok) throw new Error(`models/index.json: ${response.status} ${response.statusText}`);
+    models = (await response.json()).models;
+  } catch (error) {
+    say(`No trained models found (${errorText(error)}); the classical solvers still work.`, 'warning');
+  }
+  $('solver').innerHTML = models.map((m) => `<option value="model:${m.id}">${m.label} (model)</option>`).join('')
+    + '<option value="greedy">Greedy (nearest open task)</option><option value="search">Search (LNS, time limit)</option>';
+  wire();
+  renderSolverOptions();
+
+  const stored = restore();
+  let setup = null;
+  try {
+    setup = location.hash ? setupFromHash(location.hash) : null;
+  } catch (error) {
+    say(errorText(error), 'error');
+  }
+  if (setup) {
+    fillForm(setup);
+    try {
+      const instance = generateFrom(setup);
+      if (stored) history.record(stored);
+      work = { instance, plans: [], shown: -1, compare: -1 };
+      say(stored ? `Opened the shared setup ${instance.name}; your earlier work is one undo away (Ctrl+Z).` : `Opened the shared setup ${instance.name}.`);
+    } catch (error) {
+      say(`The link's setup could not be generated: ${errorText(error)}`, 'error');
+    }
+  }
+  if (!work.instance && stored) {
+    work = stored;
+    if ($('status').className !== 'warning') say('Your work from the last visit is back.');
+  }
+  if (!work.instance) {
+    fillForm(DEFAULT_SETUP);
+    work = { instance: generateFrom(DEFAULT_SETUP), plans: [], shown: -1, compare: -1 };
+    say('Ready: generate or draw an instance, then plan it.');
+  }
+  afterChange();
+  document.body.dataset.ready = 'true';
+}
+
+main();

@@ -1,0 +1,117 @@
+// The attention views of a model's plan, drawn from the inspection the network returns
+// with it (`c2t::model::decode::Inspection`): nothing here is recomputed, only shown.
+import { colour } from './timeline.js';
+
+const escape = (text) => String(text).replace(/[&<>"]/g, (c) => ({ '&': '&amp;', '<': '&lt;', '>': '&gt;', '"': '&quot;' })[c]);
+
+// A horizontal bar chart as SVG: one labelled bar per value in [0, max].
+function bars(labels, values, { max = Math.max(1e-9, ...values), width = 220, fill = '#4a78b5' } = {}) {
+  const row = 16;
+  const labelWidth = 64;
+  const scale = (width - labelWidth - 44) / max;
+  const items = values.map((v, i) => {
+    const y = i * row;
+    const w = Math.max(0, v * scale);
+    return `<text x="0" y="${y + 12}" font-size="11">${escape(labels[i])}</text>`
+      + `<rect x="${labelWidth}" y="${y + 3}" width="${w.toFixed(1)}" height="${row - 5}" fill="${fill}"></rect>`
+      + `<text x="${(labelWidth + w + 4).toFixed(1)}" y="${y + 12}" font-size="11">${v.toFixed(3)}</text>`;
+  });
+  return `<svg class="bars" width="${width}" height="${values.length * row}" role="img">${items.join('')}</svg>`;
+}
+
+// Per encoder layer: the CGA channel weights softmax(alpha) and the MHA/CGA mix softmax(beta).
+export function renderLayers(container, inspection) {
+  if (inspection.channels.length === 0) {
+    container.innerHTML = '<p class="note">This model has no Causal-Graph Attention branch (MHA only), so there are no channel weights or mix to show.</p>';
+    return;
+  }
+  container.innerHTML = inspection.layers
+    .map((layer, l) => `<figure class="layer" data-layer="${l}"><figcaption>Layer ${l + 1}</figcaption>`
+      + `<div class="mix" title="softmax(beta): MHA ${layer.mix[0].toFixed(3)}, CGA ${layer.mix[1].toFixed(3)}">`
+      + `<span style="width:${(100 * layer.mix[0]).toFixed(1)}%">MHA ${(100 * layer.mix[0]).toFixed(0)}%</span>`
+      + `<span style="width:${(100 * layer.mix[1]).toFixed(1)}%">CGA ${(100 * layer.mix[1]).toFixed(0)}%</span></div>`
+      + bars(inspection.channels, layer.channel_weights, { max: 1 })
+      + '</figure>')
+    .join('');
+}
+
+// What the encoder did at one node in one layer: its per-channel CGA message norms and
+// the nodes its MHA heads attend to most. Returns the map's highlights (the top nodes
+// over all heads, weights in [0, 1]).
+export function renderNode(container, inspection, layerIndex, node, top = 3) {
+  const layer = inspection.layers[layerIndex];
+  const name = node === 0 ? 'the base' : `task ${node}`;
+  let html = `<h4>${name}, layer ${layerIndex + 1}</h4>`;
+  if (layer.message_norms.length > 0) {
+    html += '<p class="caption">CGA message strength per channel (norm of the message this node receives):</p>';
+    html += bars(inspection.channels, layer.message_norms.map((channel) => channel[node]), { fill: '#6a9c52' });
+  }
+  const strongest = new Map();
+  const heads = layer.attention.map((head, h) => {
+    const row = head[node];
+    const order = row.map((w, j) => [w, j]).filter(([, j]) => j !== node).sort((a, b) => b[0] - a[0]).slice(0, top);
+    for (const [w, j] of order) strongest.set(j, Math.max(strongest.get(j) ?? 0, w));
+    return `<li>head ${h + 1}: ${order.map(([w, j]) => `${j === 0 ? 'base' : j} (${w.toFixed(2)})`).join(', ')}</li>`;
+  });
+  html += `<p class="caption">MHA: the ${top} nodes each head attends to most (weight):</p><ul class="heads">${heads.join('')}</ul>`;
+  container.innerHTML = html;
+  const max = Math.max(1e-9, ...strongest.values());
+  return [...strongest].map(([j, w]) => ({ node: j, weight: w / max }));
+}
+
+// One round of the decoder: the probabilities over (UAV, node) pairs before a pick as a
+// heatmap (rows: UAVs, columns: nodes, the chosen pair boxed), and each UAV's PHA
+// attention over its own history.
+export function renderRound(container, inspection, round, pickIndex) {
+  const view = inspection.rounds[round - 1];
+  if (!view) {
+    container.innerHTML = `<p class="note">Round ${round} has no decision to show.</p>`;
+    return;
+  }
+  const picks = view.picks;
+  const pick = picks[Math.min(pickIndex, picks.length - 1)];
+  const buttons = picks
+    .map((p, i) => `<button type="button" data-pick="${i}" class="${p === pick ? 'active' : ''}" title="UAV ${p.uav} → ${p.node === 0 ? 'base' : `task ${p.node}`}">pick ${i + 1}</button>`)
+    .join('');
+  container.innerHTML = `<h4>Decision of round ${round}</h4>`
+    + (picks.length === 0 ? '<p class="note">Every UAV was already home.</p>' : `<div class="picks">${buttons}</div>`
+      + `<p class="caption">Probabilities before pick ${picks.indexOf(pick) + 1} (UAV ${pick.uav} → ${pick.node === 0 ? 'base' : `task ${pick.node}`}, p = ${pick.probabilities[pick.uav][pick.node].toFixed(3)}); rows are UAVs, columns nodes (0 is the base); masked pairs are blank.</p>`
+      + '<canvas class="heatmap"></canvas>')
+    + (view.history_attention.length > 0 ? '<p class="caption">PHA: each UAV\'s attention over its own history (nodes it has visited):</p><div class="pha"></div>' : '');
+  if (pick) heatmap(container.querySelector('canvas.heatmap'), pick);
+  const pha = container.querySelector('.pha');
+  if (pha) {
+    pha.innerHTML = view.history_attention
+      .map((weights, u) => {
+        const visited = weights.map((w, j) => [w, j]).filter(([w]) => w > 1e-4);
+        if (visited.length === 0) return `<div><strong style="color:${colour(u)}">UAV ${u}</strong>: no history yet</div>`;
+        return `<div><strong style="color:${colour(u)}">UAV ${u}</strong>` + bars(visited.map(([, j]) => (j === 0 ? 'base' : `task ${j}`)), visited.map(([w]) => w), { max: 1, fill: colour(u) }) + '</div>';
+      })
+      .join('');
+  }
+  return picks.length;
+}
+
+function heatmap(canvas, pick) {
+  const rows = pick.probabilities.length;
+  const columns = pick.probabilities[0].length;
+  const cell = Math.max(2, Math.min(14, Math.floor(600 / columns)));
+  const height = 14;
+  canvas.width = columns * cell;
+  canvas.height = rows * height;
+  const c = canvas.getContext('2d');
+  const max = Math.max(1e-9, ...pick.probabilities.flat());
+  for (let u = 0; u < rows; u++) {
+    for (let j = 0; j < columns; j++) {
+      const p = pick.probabilities[u][j];
+      if (p <= 1e-7) continue;
+      const v = Math.sqrt(p / max);
+      c.fillStyle = `rgba(200, 60, 20, ${(0.08 + 0.92 * v).toFixed(3)})`;
+      c.fillRect(j * cell, u * height, cell, height - 1);
+    }
+  }
+  c.strokeStyle = '#000';
+  c.lineWidth = 2;
+  c.strokeRect(pick.node * cell + 1, pick.uav * height + 1, cell - 2, height - 3);
+  canvas.title = 'Probability of each (UAV, node) pair; darker is likelier; the box is the chosen pair';
+}

@@ -1,0 +1,101 @@
+// The planning worker: every solver runs here, off the page's thread, so that a long
+// search or a model on the CPU never freezes the page. It holds the loaded models and
+// answers the page's requests, one message each:
+//   {id, type: 'load-model', url, backend: 'auto' | 'cpu'}  -> {backend, header}
+//   {id, type: 'plan-model', url, instance, options}         -> {plan, trace, report, source, inspection}
+//   {id, type: 'solve', instance, request}                   -> {plan, trace, report}
+// Results carry `planningMs`, the time the solver itself took. Replies are
+// {id, ok: true, result} or {id, ok: false, error}; on the way it may
+// post {id, progress: {...}}.
+import init, { Planner, solve } from '../pkg/c2t_web.js';
+
+const ready = init();
+const planners = new Map(); // url -> Promise<Planner>
+
+// WebGPU only where the browser really gives an adapter; otherwise the CPU backend.
+async function webgpuAvailable() {
+  if (!self.navigator?.gpu) return false;
+  try {
+    return (await self.navigator.gpu.requestAdapter()) !== null;
+  } catch {
+    return false;
+  }
+}
+
+// Fetches a model file, reporting how much of it has arrived.
+async function fetchModel(url, progress) {
+  const response = await fetch(url);
+  if (!response.ok) throw new Error(`${url}: the server answered ${response.status} ${response.statusText}`);
+  const total = Number(response.headers.get('Content-Length')) || 0;
+  if (!response.body) return new Uint8Array(await response.arrayBuffer());
+  const reader = response.body.getReader();
+  const chunks = [];
+  let loaded = 0;
+  for (;;) {
+    const { done, value } = await reader.read();
+    if (done) break;
+    chunks.push(value);
+    loaded += value.length;
+    progress({ phase: 'download', loaded, total });
+  }
+  const bytes = new Uint8Array(loaded);
+  let at = 0;
+  for (const chunk of chunks) {
+    bytes.set(chunk, at);
+    at += chunk.length;
+  }
+  return bytes;
+}
+
+function planner(url, backend, progress) {
+  if (!planners.has(url)) {
+    const loading = (async () => {
+      await ready;
+      const bytes = await fetchModel(url, progress);
+      const webgpu = backend !== 'cpu' && (await webgpuAvailable());
+      progress({ phase: 'load', webgpu });
+      return Planner.load(bytes, webgpu);
+    })();
+    // A failed load is not remembered, so that the next request tries again.
+    loading.catch(() => planners.delete(url));
+    planners.set(url, loading);
+  }
+  return planners.get(url);
+}
+
+async function handle(message, progress) {
+  await ready;
+  switch (message.type) {
+    case 'load-model': {
+      const model = await planner(message.url, message.backend, progress);
+      return { backend: model.backend, header: model.header };
+    }
+    case 'plan-model': {
+      const model = await planner(message.url, message.backend, progress);
+      progress({ phase: 'plan', backend: model.backend });
+      const started = performance.now();
+      const result = await model.plan(message.instance, message.options);
+      result.planningMs = performance.now() - started;
+      result.backend = model.backend;
+      return result;
+    }
+    case 'solve': {
+      const started = performance.now();
+      const result = solve(message.instance, message.request, (p) => progress({ phase: 'search', ...p }));
+      result.planningMs = performance.now() - started;
+      return result;
+    }
+    default:
+      throw new Error(`unknown request ${JSON.stringify(message.type)}`);
+  }
+}
+
+self.onmessage = async ({ data }) => {
+  const progress = (p) => self.postMessage({ id: data.id, progress: p });
+  try {
+    const result = await handle(data, progress);
+    self.postMessage({ id: data.id, ok: true, result });
+  } catch (error) {
+    self.postMessage({ id: data.id, ok: false, error: error?.message ?? String(error) });
+  }
+};
