@@ -1,7 +1,9 @@
 #!/usr/bin/env bash
 # The whole test suite: unit, integration and property tests of every crate (the exact
-# solver included), then the wasm build of the core compared byte for byte with the
-# native build. Installs what is missing first (scripts/install-deps.sh).
+# solver included); the wasm build of the core compared byte for byte with the native
+# build; the wasm-bindgen tests of the browser build in headless Chromium (generator,
+# shipped weights, CPU against WebGPU); and the end-to-end suite that drives the planner
+# page. Installs what is missing first (scripts/install-deps.sh). Any failure fails it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
@@ -18,8 +20,17 @@ node tests/wasm/determinism.mjs \
   "$CARGO_TARGET_DIR/wasm32-unknown-unknown/release/c2t_wasm_probe.wasm" \
   "$CARGO_TARGET_DIR/release/c2t"
 
-echo "== browser: the plan viewer in headless Chromium"
+echo "== wasm-bindgen tests of the browser build, in headless Chromium"
+(
+  cd web
+  CARGO_TARGET_WASM32_UNKNOWN_UNKNOWN_RUNNER=wasm-bindgen-test-runner \
+    CHROMEDRIVER=/usr/bin/chromedriver WASM_BINDGEN_TEST_TIMEOUT=300 \
+    cargo test --release --locked --target wasm32-unknown-unknown -p c2t-web
+)
+
+echo "== browser: the planner page in headless Chromium"
+bash scripts/build-web.sh
 if [ ! -d node_modules/playwright-core ]; then
   npm ci --no-audit --no-fund
 fi
-C2T_BIN="$CARGO_TARGET_DIR/release/c2t" node --test tests/e2e/
+C2T_BIN="$CARGO_TARGET_DIR/release/c2t" node --test --test-concurrency=1 tests/e2e/

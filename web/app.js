@@ -222,7 +222,13 @@ class PlanningWorker {
 }
 
 let worker = null;
-const planningWorker = () => (worker ??= new PlanningWorker());
+function planningWorker() {
+  if (!worker) {
+    worker = new PlanningWorker();
+    worker.backend = $('backend').value;
+  }
+  return worker;
+}
 
 function solverChoice() {
   const value = $('solver').value;
@@ -265,7 +271,7 @@ async function plan() {
     const samples = sample ? Number($('samples').value) : 0;
     if (sample && !(Number.isInteger(samples) && samples >= 1)) return say('N must be a whole number of at least 1.', 'error');
     const symmetries = $('symmetries').checked;
-    message = { type: 'plan-model', url: choice.model.file, backend: $('backend').value, instance, options: { samples, symmetries, inspect: true } };
+    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, inspect: true } };
     label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
   } else if (choice.kind === 'search') {
     const seconds = Number($('time-limit').value);
@@ -681,7 +687,10 @@ function wire() {
   $('decoding').addEventListener('change', renderSolverOptions);
   $('backend').addEventListener('change', () => {
     // The device is chosen once per worker: a new worker picks the new backend.
-    if (worker) worker.restart('the backend changed');
+    if (worker && worker.backend !== $('backend').value) {
+      worker.restart('the backend changed');
+      worker.backend = $('backend').value;
+    }
   });
   $('plan').addEventListener('click', plan);
   $('cancel').addEventListener('click', () => {

@@ -68,3 +68,11 @@ fn plans_are_charged_with_exactly_their_violations() {
         }
     }
 }
+
+/// The browser tests (web/tests/browser.rs) compare the wasm generator with this file, so
+/// it must stay what the native generator writes.
+#[test]
+fn the_wasm_fixture_is_what_the_native_generator_writes() {
+    let instance = c2t::generate(&c2t::Preset::find("T20U2").unwrap().config(), 7, 0).unwrap();
+    assert_eq!(read(&fixtures().join("wasm/T20U2-seed-7.json")), instance.to_json());
+}

@@ -22,8 +22,21 @@ use c2t::{EnvOptions, Instance, LoadedModel, Plan, Rollout, Solver};
 use serde::{Deserialize, Serialize};
 use wasm_bindgen::prelude::*;
 
+unsafe extern "C" {
+    /// The constructors the linker gathers (cubecl registers its IR types through
+    /// `inventory`, which uses them).
+    fn __wasm_call_ctors();
+}
+
+/// Runs once when the module is instantiated. Calling the constructors here, once, also
+/// tells the linker not to wrap every export in a call to them: without it, each call
+/// into the module (every allocation across the boundary included) ran all of cubecl's
+/// registrations again, which made planning some fifteen times slower.
 #[wasm_bindgen(start)]
 pub fn start() {
+    // SAFETY: called once, at instantiation, before any other export runs Rust code; the
+    // constructors only register static items and are idempotent.
+    unsafe { __wasm_call_ctors() };
     console_error_panic_hook::set_once();
 }
 

@@ -283,7 +283,7 @@ impl Reads {
             return Ok(Vec::new());
         }
         let data = Tensor::cat(self.tensors, 0).into_data_async().await.map_err(|e| DecodeError::Read(format!("{e:?}")))?;
-        let values = data.convert::<f32>().into_vec::<f32>().map_err(|e| DecodeError::Read(format!("{e:?}")))?;
+        let values = data.convert::<f32>().try_into_vec::<f32>().map_err(|e| DecodeError::Read(format!("{e:?}")))?;
         let mut rest = values.as_slice();
         Ok(self
             .lengths

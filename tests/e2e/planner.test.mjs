@@ -1,0 +1,205 @@
+// The planner page driven as a person would, in Debian's headless Chromium: generate,
+// plan with the shipped model, play the animation to the end, check the ATCR against the
+// CLI's for the same instance and model, draw an instance by hand with a dependency, try
+// a cycle, open a bad file, reload and find the work still there, open a shared link,
+// and plan on WebGPU (SwiftShader) next to the CPU.
+//
+// Needs /usr/bin/chromium, the c2t binary (C2T_BIN, or the release build in
+// CARGO_TARGET_DIR) and pkg/ (the wasm build). Screenshots go to tests/e2e/artifacts/.
+import { test, before, after } from 'node:test';
+import assert from 'node:assert/strict';
+import { execFileSync, spawn } from 'node:child_process';
+import { mkdirSync, mkdtempSync, readFileSync, writeFileSync } from 'node:fs';
+import { tmpdir, homedir } from 'node:os';
+import { join, dirname } from 'node:path';
+import { fileURLToPath } from 'node:url';
+import { chromium } from 'playwright-core';
+
+const root = join(dirname(fileURLToPath(import.meta.url)), '..', '..');
+const artifacts = join(root, 'tests', 'e2e', 'artifacts');
+const targetDir = process.env.CARGO_TARGET_DIR || join(homedir(), '.cache', 'c2t', 'target');
+const c2t = process.env.C2T_BIN || join(targetDir, 'release', 'c2t');
+const BASE_FLAGS = ['--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync'];
+
+let server, url, scratch;
+const browsers = [];
+
+async function launch(extraArgs, env = {}) {
+  const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: [...BASE_FLAGS, ...extraArgs], env: { ...process.env, ...env } });
+  browsers.push(browser);
+  // A context of its own: a fresh profile, so that no earlier run's storage leaks in.
+  const context = await browser.newContext({ viewport: { width: 1600, height: 1100 } });
+  const page = await context.newPage();
+  const errors = [];
+  page.on('pageerror', (error) => errors.push(error));
+  page.errors = errors;
+  return page;
+}
+
+async function open(page, hash = '') {
+  await page.goto(url + hash);
+  await page.waitForSelector('body[data-ready=true]', { timeout: 60000 });
+}
+
+const cli = (args) => execFileSync(c2t, args, { cwd: root, stdio: ['ignore', 'pipe', 'pipe'] }).toString();
+
+before(async () => {
+  mkdirSync(artifacts, { recursive: true });
+  scratch = mkdtempSync(join(tmpdir(), 'c2t-e2e-'));
+  // The page is served by `c2t serve`, as the README's main command serves it.
+  server = spawn(c2t, ['serve', '--port', '0', '--root', root], { stdio: ['ignore', 'pipe', 'inherit'] });
+  url = await new Promise((resolve, reject) => {
+    server.stdout.once('data', (line) => resolve(line.toString().trim().split(' on ').pop()));
+    server.once('exit', (code) => reject(new Error(`c2t serve exited with ${code}`)));
+  });
+});
+
+after(async () => {
+  for (const browser of browsers) await browser.close();
+  server?.kill();
+});
+
+async function generate(page, preset, seed) {
+  await page.selectOption('#preset', preset);
+  await page.fill('#seed', String(seed));
+  await page.click('#generate');
+  await page.waitForFunction((p) => document.getElementById('instance-summary').textContent.startsWith(`${p}-`), preset);
+}
+
+async function planWith(page, solver, backend = 'cpu') {
+  const before = await page.locator('#results tbody tr[data-plan]').count();
+  await page.selectOption('#solver', solver);
+  if (solver.startsWith('model:')) await page.selectOption('#backend', backend);
+  await page.click('#plan');
+  await page.waitForFunction((n) => document.querySelectorAll('#results tbody tr[data-plan]').length > n, before, { timeout: 120000 });
+  return page.textContent('#result-summary');
+}
+
+test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  await generate(page, 'T50U3', 8);
+  const summary = await planWith(page, 'model:c2t-ja');
+
+  const instance = join(scratch, 'T50U3-8.json');
+  const plan = join(scratch, 'T50U3-8-model.json');
+  writeFileSync(instance, cli(['generate', '--preset', 'T50U3', '--seed', '8']));
+  cli(['solve', instance, '--solver', 'model', '--model', 'models/cpu-short-c2t-ja/model.c2t', '--out', plan]);
+  const report = JSON.parse(cli(['validate', instance, plan, '--json']));
+  assert.ok(summary.includes(`ATCR ${report.metrics.atcr.toFixed(2)}%, ${report.metrics.tasks_done} of 50 tasks, ${report.metrics.rounds} rounds`), `page: ${summary}; CLI: ${JSON.stringify(report.metrics)}`);
+
+  // The attention views come with the model's plan.
+  assert.equal(await page.locator('#layers figure.layer').count(), 3);
+  assert.equal(await page.locator('#round-view canvas.heatmap').count(), 1);
+
+  await page.selectOption('#speed', '8');
+  await page.click('#play');
+  const rounds = report.metrics.rounds;
+  await page.waitForFunction((r) => document.getElementById('round-label').textContent === `Round ${r} of ${r}`, rounds, { timeout: 60000 });
+  assert.equal(await page.locator('#range-bars .range-bar').count(), 3);
+  await page.screenshot({ path: join(artifacts, 'planner-model-end.png') });
+  await page.keyboard.press('ArrowLeft');
+  assert.equal(await page.textContent('#round-label'), `Round ${rounds - 1} of ${rounds}`);
+
+  // Select a task (outside edit mode): its channels and heads are shown.
+  const box = await page.locator('#map').boundingBox();
+  const task = JSON.parse(cli(['generate', '--preset', 'T50U3', '--seed', '8'])).tasks[0].pos;
+  const at = (p) => [box.x + (24 + p[0] * 712) * (box.width / 760), box.y + (736 - p[1] * 712) * (box.height / 760)];
+  await page.mouse.click(...at(task));
+  await page.waitForFunction(() => document.getElementById('node-view').textContent.includes('task 1'));
+  await page.screenshot({ path: join(artifacts, 'planner-attention.png') });
+
+  // A second plan, compared with the first.
+  await planWith(page, 'greedy');
+  await page.check('#results input[name=compare][value="0"]');
+  await page.waitForFunction(() => /^Greedy: .* Compared with C2T-JA: [+-]\d+\.\d\d points ATCR/.test(document.getElementById('result-summary').textContent));
+  await page.screenshot({ path: join(artifacts, 'planner-compare.png') });
+  assert.deepEqual(page.errors, []);
+});
+
+test('draw by hand, refuse a cycle, open a bad file, and find the work after a reload', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  await page.click('#new-drawing');
+  assert.ok(await page.isChecked('#edit-mode'));
+  const box = await page.locator('#map').boundingBox();
+  const at = (x, y) => [box.x + (24 + x * 712) * (box.width / 760), box.y + (736 - y * 712) * (box.height / 760)];
+  for (const [x, y] of [[0.3, 0.7], [0.7, 0.7], [0.5, 0.2]]) await page.mouse.click(...at(x, y));
+  await page.waitForFunction(() => document.getElementById('instance-summary').textContent.includes('3 tasks, 0 dependencies'));
+
+  // Shift-drag from task 1 to task 2: task 2 needs task 1.
+  const link = async (a, b) => {
+    await page.keyboard.down('Shift');
+    await page.mouse.move(...at(...a));
+    await page.mouse.down();
+    await page.mouse.move(...at(...b), { steps: 5 });
+    await page.mouse.up();
+    await page.keyboard.up('Shift');
+  };
+  await link([0.3, 0.7], [0.7, 0.7]);
+  await page.waitForFunction(() => document.getElementById('instance-summary').textContent.includes('3 tasks, 1 dependencies'));
+  // And back again would close a cycle: refused, with the tasks named.
+  await link([0.7, 0.7], [0.3, 0.7]);
+  await page.waitForFunction(() => /cycle/i.test(document.getElementById('status').textContent));
+  assert.match(await page.textContent('#instance-summary'), /3 tasks, 1 dependencies/);
+  await page.screenshot({ path: join(artifacts, 'planner-cycle-refused.png') });
+
+  // Drag task 3 somewhere else, undo it, redo it.
+  await page.mouse.move(...at(0.5, 0.2));
+  await page.mouse.down();
+  await page.mouse.move(...at(0.55, 0.3), { steps: 5 });
+  await page.mouse.up();
+  await page.waitForFunction(() => /Moved task 3/.test(document.getElementById('status').textContent));
+  await page.keyboard.press('Control+z');
+  await page.waitForFunction(() => /Undone/.test(document.getElementById('status').textContent));
+  await page.keyboard.press('Control+Shift+z');
+  await page.waitForFunction(() => /Redone/.test(document.getElementById('status').textContent));
+
+  const summary = await planWith(page, 'greedy');
+  assert.match(summary, /ATCR 100\.00%, 3 of 3 tasks/);
+
+  // A bad file: a clear message, and the drawing stays.
+  const bad = join(scratch, 'bad.json');
+  writeFileSync(bad, '{"format": "c2t-instance/1", "base": ');
+  await page.setInputFiles('#instance-file', bad);
+  await page.waitForFunction(() => /bad\.json: .*line 1/.test(document.getElementById('status').textContent));
+  assert.match(await page.textContent('#instance-summary'), /3 tasks, 1 dependencies/);
+  await page.screenshot({ path: join(artifacts, 'planner-bad-file.png') });
+
+  await page.reload();
+  await page.waitForSelector('body[data-ready=true]');
+  assert.match(await page.textContent('#instance-summary'), /drawn: 3 tasks, 1 dependencies, 2 UAVs/);
+  assert.match(await page.textContent('#result-summary'), /ATCR 100\.00%/);
+
+  // A shared link replaces the work, which stays one undo away.
+  await open(page, '#preset=T20U2&seed=3');
+  assert.match(await page.textContent('#instance-summary'), /^T20U2-mixed-3-0: 20 tasks/);
+  await page.keyboard.press('Control+z');
+  await page.waitForFunction(() => /drawn: 3 tasks/.test(document.getElementById('instance-summary').textContent));
+  assert.deepEqual(page.errors, []);
+});
+
+test('the model plans on WebGPU, and the plan is the CPU\'s', async () => {
+  const page = await launch(
+    ['--enable-unsafe-webgpu', '--enable-features=Vulkan', '--use-vulkan=swiftshader', '--use-angle=vulkan'],
+    { VK_ICD_FILENAMES: '/usr/lib/chromium/vk_swiftshader_icd.json' },
+  );
+  // A tiny instance: WebGPU on SwiftShader is about a hundred times slower than the CPU.
+  await open(page, '#structure=mixed&tasks=8&uavs=2&range=1.2&seed=3');
+  const gpu = await planWith(page, 'model:c2t-ja', 'auto');
+  assert.equal(await page.getAttribute('#backend-label', 'data-backend'), 'webgpu', await page.textContent('#backend-label'));
+  const cpu = await planWith(page, 'model:c2t-ja', 'cpu');
+  assert.equal(await page.getAttribute('#backend-label', 'data-backend'), 'cpu');
+  assert.equal(gpu.replace(/^.*?:/, ''), cpu.replace(/^.*?:/, ''));
+  // The plans themselves, as the page saves them: the same routes.
+  const saved = async (index) => {
+    await page.check(`#results input[name=show][value="${index}"]`);
+    const [download] = await Promise.all([page.waitForEvent('download'), page.click('#export-plan')]);
+    const path = join(scratch, `webgpu-test-${index}.json`);
+    await download.saveAs(path);
+    return JSON.parse(readFileSync(path, 'utf8')).routes;
+  };
+  assert.deepEqual(await saved(0), await saved(1));
+  await page.screenshot({ path: join(artifacts, 'planner-webgpu.png') });
+  assert.deepEqual(page.errors, []);
+});

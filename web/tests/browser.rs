@@ -1,0 +1,67 @@
+//! The wasm build in headless Chromium (wasm-bindgen-test): the generator gives the
+//! native instance for a seed, the shipped weights load from bytes, and the CPU and
+//! WebGPU backends give the same greedy plan on a tiny instance.
+//!
+//! Run by `scripts/test.sh` with `wasm-bindgen-test-runner` and chromedriver; the browser
+//! flags (WebGPU on) are in `web/webdriver.json`.
+#![cfg(target_arch = "wasm32")]
+
+use burn::prelude::Device;
+use c2t::generator::{GeneratorConfig, Preset, Structure};
+use c2t::model::decode::{plan_async, InferenceOptions};
+use c2t::model::store::from_bytes;
+use c2t::{EnvOptions, Instance};
+use wasm_bindgen_test::*;
+
+wasm_bindgen_test_configure!(run_in_browser);
+
+/// Written by `c2t generate --preset T20U2 --seed 7` (crate/tests/fixtures.rs checks that
+/// the native build still writes exactly this).
+const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
+const C2T_JA: &[u8] = include_bytes!("../../models/cpu-short-c2t-ja/model.c2t");
+const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-short-am-joint/model.c2t");
+
+#[wasm_bindgen_test]
+fn the_generator_gives_the_native_instance_for_a_seed() {
+    let instance = c2t::generate(&Preset::find("T20U2").unwrap().config(), 7, 0).unwrap();
+    assert_eq!(instance.to_json(), NATIVE_T20U2_SEED_7);
+    // And through the page's own entry points, as plain objects and back.
+    let object = c2t_web::generate("mixed", 20, 2, 1.8, 7.0).unwrap();
+    assert_eq!(c2t_web::instance_json(object).unwrap(), NATIVE_T20U2_SEED_7);
+}
+
+#[wasm_bindgen_test]
+fn the_shipped_weights_load_from_bytes() {
+    let device = Device::flex();
+    for (bytes, cga, pha) in [(C2T_JA, true, true), (AM_JOINT, false, false)] {
+        let (header, _network) = from_bytes(bytes, &device).unwrap();
+        assert_eq!((header.config.use_cga, header.config.use_pha), (cga, pha));
+    }
+}
+
+fn tiny() -> Instance {
+    c2t::generate(&GeneratorConfig::new(Structure::Mixed, 8, 2, 1.2), 3, 0).unwrap()
+}
+
+async fn greedy_plan(device: &Device, instance: &Instance) -> c2t::Plan {
+    let (header, network) = from_bytes(C2T_JA, device).unwrap();
+    let planned = plan_async(&network, &header.config, instance, EnvOptions::default(), InferenceOptions::default(), true, device)
+        .await
+        .unwrap();
+    assert!(c2t::validate(instance, &planned.rollout.plan).is_valid());
+    planned.rollout.plan
+}
+
+#[wasm_bindgen_test]
+async fn cpu_and_webgpu_give_the_same_greedy_plan() {
+    let instance = tiny();
+    let cpu = greedy_plan(&Device::flex(), &instance).await;
+    let webgpu = Device::wgpu_options()
+        .graphics_api(burn::tensor::wgpu::WgpuBackend::WebGpu)
+        .init_async()
+        .await
+        .expect("the test browser gives a WebGPU adapter (Chromium with --enable-unsafe-webgpu)");
+    let gpu = greedy_plan(&webgpu, &instance).await;
+    assert_eq!(cpu, gpu);
+    assert!(cpu.tasks_visited() > 0, "the tiny instance is not trivial");
+}
