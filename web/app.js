@@ -197,7 +197,12 @@ class PlanningWorker {
       if (data.ok) request.resolve(data.result);
       else request.reject(new Error(data.error));
     };
-    this.worker.onerror = (event) => this.failAll(new Error(`the planning worker failed: ${event.message ?? 'unknown error'}`));
+    // A panic leaves the module unusable: report it, and start a fresh worker.
+    this.worker.onerror = (event) => {
+      this.failAll(new Error(`the planning worker failed: ${event.message ?? 'unknown error'}`));
+      this.worker.terminate();
+      this.start();
+    };
   }
 
   failAll(error) {
@@ -531,7 +536,7 @@ function renderInstancePanel() {
   $('instance-summary').textContent = `${instance.name || 'unnamed'}: ${instance.tasks.length} tasks, ${deps} dependencies, ${instance.uavs.length} UAVs.`;
   $('uav-count').value = instance.uavs.length;
   const ranges = $('uav-ranges');
-  ranges.innerHTML = instance.uavs.map((u, i) => `<label style="color:${colour(i)}">UAV ${i} range <input type="number" min="0.01" step="0.1" data-uav="${i}" value="${u.range}"></label>`).join('');
+  ranges.innerHTML = instance.uavs.map((u, i) => `<label style="color:${colour(i)}">UAV ${i} range <input type="number" min="0.01" step="any" data-uav="${i}" value="${u.range}"></label>`).join('');
   ranges.querySelectorAll('input').forEach((input) => input.addEventListener('change', () => {
     const range = Number(input.value);
     editInstance(edit.setRange(work.instance, Number(input.dataset.uav), range), `UAV ${input.dataset.uav} now has range ${range}.`);
@@ -757,6 +762,29 @@ function renderSolverOptions() {
   $('samples-label').hidden = $('decoding').value !== 'sample';
 }
 
+// Opens the generated setup a link names (`#preset=T50U3&seed=8`, or `#structure=...&
+// tasks=...&uavs=...&range=...&seed=...`). The work it replaces stays one undo away.
+function openLink(previous) {
+  let setup = null;
+  try {
+    setup = location.hash ? setupFromHash(location.hash) : null;
+  } catch (error) {
+    say(errorText(error), 'error');
+  }
+  if (!setup) return false;
+  fillForm(setup);
+  try {
+    const instance = generateFrom(setup);
+    if (previous) history.record(previous);
+    work = { instance, plans: [], shown: -1, compare: -1 };
+    say(previous ? `Opened the shared setup ${instance.name}; your earlier work is one undo away (Ctrl+Z).` : `Opened the shared setup ${instance.name}.`);
+    return true;
+  } catch (error) {
+    say(`The link's setup could not be generated: ${errorText(error)}`, 'error');
+    return false;
+  }
+}
+
 async function main() {
   mapView = new MapView($('map'));
   say('Loading the planner…');
@@ -781,23 +809,11 @@ async function main() {
   renderSolverOptions();
 
   const stored = restore();
-  let setup = null;
-  try {
-    setup = location.hash ? setupFromHash(location.hash) : null;
-  } catch (error) {
-    say(errorText(error), 'error');
-  }
-  if (setup) {
-    fillForm(setup);
-    try {
-      const instance = generateFrom(setup);
-      if (stored) history.record(stored);
-      work = { instance, plans: [], shown: -1, compare: -1 };
-      say(stored ? `Opened the shared setup ${instance.name}; your earlier work is one undo away (Ctrl+Z).` : `Opened the shared setup ${instance.name}.`);
-    } catch (error) {
-      say(`The link's setup could not be generated: ${errorText(error)}`, 'error');
-    }
-  }
+  openLink(stored);
+  // A link pasted into this tab changes only the hash: open it the same way.
+  window.addEventListener('hashchange', () => {
+    if (openLink(work.instance ? work : null)) afterChange();
+  });
   if (!work.instance && stored) {
     work = stored;
     if ($('status').className !== 'warning') say('Your work from the last visit is back.');

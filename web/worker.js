@@ -9,6 +9,9 @@
 // post {id, progress: {...}}.
 import init, { Planner, solve } from '../pkg/c2t_web.js';
 
+// Deep enough that a panic's stack (printed by console_error_panic_hook) reaches our code.
+Error.stackTraceLimit = 60;
+
 const ready = init();
 const planners = new Map(); // url -> Promise<Planner>
 

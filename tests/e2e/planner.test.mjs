@@ -63,7 +63,7 @@ async function generate(page, preset, seed) {
   await page.selectOption('#preset', preset);
   await page.fill('#seed', String(seed));
   await page.click('#generate');
-  await page.waitForFunction((p) => document.getElementById('instance-summary').textContent.startsWith(`${p}-`), preset);
+  await page.waitForFunction((name) => document.getElementById('instance-summary').textContent.startsWith(`${name}:`), `${preset}-mixed-${seed}-0`);
 }
 
 async function planWith(page, solver, backend = 'cpu') {

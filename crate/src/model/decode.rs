@@ -253,12 +253,22 @@ fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, 
         log_prob = log_prob.add(log_p.gather(1, index.clone()).mul(any.clone().float()));
         let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
         let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
-        let row = uav.one_hot::<2>(uavs).bool().reshape([batch, uavs, 1]).repeat_dim(2, nodes);
-        let column = node.one_hot::<2>(nodes).bool().reshape([batch, 1, nodes]).repeat_dim(1, uavs).bool_and(not_base.clone());
+        let row = one_hot(uav, uavs).reshape([batch, uavs, 1]).repeat_dim(2, nodes);
+        let column = one_hot(node, nodes).reshape([batch, 1, nodes]).repeat_dim(1, uavs).bool_and(not_base.clone());
         open = open.bool_and(row.bool_not()).bool_and(column.bool_not());
         choices.push(index.mask_fill(any.bool_not(), -1));
     }
     Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
+}
+
+/// `[batch]` indices below `classes` as `[batch, classes]` booleans. Not burn's
+/// `one_hot`, which reads the largest index back to check it: a synchronous read, which
+/// WebGPU in the browser cannot do.
+fn one_hot(indices: Tensor<1, Int>, classes: usize) -> Tensor<2, Bool> {
+    let [batch] = indices.dims();
+    let device = indices.device();
+    let all = Tensor::<1, Int>::arange(0..classes as i64, &device).reshape([1, classes]).repeat_dim(0, batch);
+    all.equal(indices.reshape([batch, 1]).repeat_dim(1, classes))
 }
 
 /// Tensors to bring back from the device in one read: each is flattened, all are
