@@ -32,11 +32,13 @@ unsafe extern "C" {
 /// tells the linker not to wrap every export in a call to them: without it, each call
 /// into the module (every allocation across the boundary included) ran all of cubecl's
 /// registrations again, which made planning some fifteen times slower.
+/// Tests, which do not run the start function, call it themselves; later calls do nothing.
 #[wasm_bindgen(start)]
 pub fn start() {
-    // SAFETY: called once, at instantiation, before any other export runs Rust code; the
-    // constructors only register static items and are idempotent.
-    unsafe { __wasm_call_ctors() };
+    static CONSTRUCTED: std::sync::Once = std::sync::Once::new();
+    // SAFETY: run once, before the module plans anything; the constructors only register
+    // static items.
+    CONSTRUCTED.call_once(|| unsafe { __wasm_call_ctors() });
     console_error_panic_hook::set_once();
 }
 

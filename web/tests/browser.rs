@@ -23,6 +23,7 @@ const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-short-am-joint/model.c2
 
 #[wasm_bindgen_test]
 fn the_generator_gives_the_native_instance_for_a_seed() {
+    c2t_web::start();
     let instance = c2t::generate(&Preset::find("T20U2").unwrap().config(), 7, 0).unwrap();
     assert_eq!(instance.to_json(), NATIVE_T20U2_SEED_7);
     // And through the page's own entry points, as plain objects and back.
@@ -32,6 +33,7 @@ fn the_generator_gives_the_native_instance_for_a_seed() {
 
 #[wasm_bindgen_test]
 fn the_shipped_weights_load_from_bytes() {
+    c2t_web::start();
     let device = Device::flex();
     for (bytes, cga, pha) in [(C2T_JA, true, true), (AM_JOINT, false, false)] {
         let (header, _network) = from_bytes(bytes, &device).unwrap();
@@ -54,6 +56,7 @@ async fn greedy_plan(device: &Device, instance: &Instance) -> c2t::Plan {
 
 #[wasm_bindgen_test]
 async fn cpu_and_webgpu_give_the_same_greedy_plan() {
+    c2t_web::start();
     let instance = tiny();
     let cpu = greedy_plan(&Device::flex(), &instance).await;
     let webgpu = Device::wgpu_options()
