@@ -824,6 +824,8 @@ async function main() {
     say('Ready: generate or draw an instance, then plan it.');
   }
   afterChange();
+  // Offline once served: the service worker keeps the last copy of every file.
+  navigator.serviceWorker?.register('sw.js').catch((error) => console.warn(`no offline copy: ${errorText(error)}`));
   document.body.dataset.ready = 'true';
 }
 

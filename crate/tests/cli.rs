@@ -210,7 +210,7 @@ fn serve_answers_with_files_and_their_types_and_nothing_outside_the_root() {
     };
     let index = get("/");
     assert!(index.starts_with("HTTP/1.1 200 OK") && index.contains("Content-Type: text/html"), "{index}");
-    assert!(get("/web/viewer.js").contains("Content-Type: text/javascript"));
+    assert!(get("/web/app.js").contains("Content-Type: text/javascript"));
     assert!(get("/tests/fixtures/plans/valid.json").contains("Content-Type: application/json"));
     assert!(get("/missing.html").starts_with("HTTP/1.1 404"));
     assert!(get("/../Cargo.toml").starts_with("HTTP/1.1 403"));

@@ -109,7 +109,18 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   await page.waitForFunction(() => document.getElementById('node-view').textContent.includes('task 1'));
   await page.screenshot({ path: join(artifacts, 'planner-attention.png') });
 
-  // A second plan, compared with the first.
+  // Best of 4 samples over the 8 symmetries keeps the greedy plan unless it finds better.
+  await page.selectOption('#decoding', 'sample');
+  await page.fill('#samples', '4');
+  await page.check('#symmetries');
+  const best = await planWith(page, 'model:c2t-ja');
+  const atcr = (text) => Number(text.match(/ATCR ([0-9.]+)%/)[1]);
+  assert.ok(atcr(best) >= report.metrics.atcr, `best of N: ${best}`);
+  assert.match(best, /^C2T-JA, best of 4, ×8 symmetries: /);
+  await page.selectOption('#decoding', 'greedy');
+  await page.uncheck('#symmetries');
+
+  // A greedy plan, compared with the model's first plan.
   await planWith(page, 'greedy');
   await page.check('#results input[name=compare][value="0"]');
   await page.waitForFunction(() => /^Greedy: .* Compared with C2T-JA: [+-]\d+\.\d\d points ATCR/.test(document.getElementById('result-summary').textContent));
@@ -201,5 +212,24 @@ test('the model plans on WebGPU, and the plan is the CPU\'s', async () => {
   };
   assert.deepEqual(await saved(0), await saved(1));
   await page.screenshot({ path: join(artifacts, 'planner-webgpu.png') });
+  assert.deepEqual(page.errors, []);
+});
+
+test('once served, the page works offline', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  // The first visit installs the service worker; the second is under its control, and
+  // fills its cache with everything the page and the worker load.
+  await page.evaluate(() => navigator.serviceWorker.ready);
+  await page.reload();
+  await page.waitForSelector('body[data-ready=true]');
+  await planWith(page, 'model:c2t-ja');
+  await page.context().setOffline(true);
+  await page.reload();
+  await page.waitForSelector('body[data-ready=true]', { timeout: 60000 });
+  await generate(page, 'T20U2', 5);
+  assert.match(await planWith(page, 'greedy'), /^Greedy: ATCR/);
+  assert.match(await planWith(page, 'model:c2t-ja'), /^C2T-JA: ATCR/);
+  await page.context().setOffline(false);
   assert.deepEqual(page.errors, []);
 });

@@ -1,0 +1,62 @@
+// Greedy inference time of the shipped C2T-JA model in headless Chromium, on the wasm CPU
+// backend (and WebGPU where the browser gives an adapter and C2T_BENCH_WEBGPU=1), batch 1:
+// the median of several plans per instance after one warm-up, over several instances.
+//
+//   node scripts/bench-browser.mjs            # needs pkg/ (scripts/build-web.sh) and c2t
+//
+// Prints a Markdown table. It calls the page's own module (pkg/) on the main thread,
+// without the worker, so that only planning is timed.
+import { chromium } from 'playwright-core';
+import { spawn } from 'node:child_process';
+import { homedir } from 'node:os';
+import { join, dirname } from 'node:path';
+import { fileURLToPath } from 'node:url';
+
+const root = join(dirname(fileURLToPath(import.meta.url)), '..');
+const c2t = process.env.C2T_BIN || join(process.env.CARGO_TARGET_DIR || join(homedir(), '.cache', 'c2t', 'target'), 'release', 'c2t');
+const sizes = [['T50U3', 50, 3], ['T100U4', 100, 4], ['T200U6', 200, 6]];
+const instances = Number(process.env.C2T_BENCH_INSTANCES || 5);
+const repeats = Number(process.env.C2T_BENCH_REPEATS || 5);
+
+const server = spawn(c2t, ['serve', '--port', '0', '--root', root], { stdio: ['ignore', 'pipe', 'inherit'] });
+const url = await new Promise((resolve) => server.stdout.once('data', (l) => resolve(l.toString().trim().split(' on ').pop())));
+const webgpu = process.env.C2T_BENCH_WEBGPU === '1';
+const browser = await chromium.launch({
+  executablePath: '/usr/bin/chromium',
+  args: ['--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync', ...(webgpu ? ['--enable-unsafe-webgpu'] : ['--disable-gpu'])],
+});
+try {
+  const page = await browser.newPage();
+  await page.goto(url);
+  const rows = await page.evaluate(async ({ sizes, instances, repeats, webgpu }) => {
+    const core = await import('/pkg/c2t_web.js');
+    await core.default();
+    const bytes = new Uint8Array(await (await fetch('/models/cpu-short-c2t-ja/model.c2t')).arrayBuffer());
+    const planner = await core.Planner.load(bytes, webgpu);
+    const rows = [];
+    for (const [name, tasks, uavs] of sizes) {
+      const medians = [];
+      for (let seed = 0; seed < instances; seed++) {
+        const instance = core.generate('mixed', tasks, uavs, 1.8, 1000 + seed);
+        await planner.plan(instance, {});
+        const times = [];
+        for (let r = 0; r < repeats; r++) {
+          const started = performance.now();
+          await planner.plan(instance, {});
+          times.push(performance.now() - started);
+        }
+        times.sort((a, b) => a - b);
+        medians.push(times[Math.floor(times.length / 2)]);
+      }
+      medians.sort((a, b) => a - b);
+      rows.push({ name, backend: planner.backend, median: medians[Math.floor(medians.length / 2)], min: medians[0], max: medians[medians.length - 1] });
+    }
+    return rows;
+  }, { sizes, instances, repeats, webgpu });
+  console.log(`Chromium ${browser.version()}, ${instances} instances (mixed, range 1.8, seeds 1000..), median of ${repeats} plans each after a warm-up`);
+  console.log('\n| instance | backend | median ms | fastest instance | slowest instance |\n|---|---|---:|---:|---:|');
+  for (const r of rows) console.log(`| ${r.name} | ${r.backend} | ${r.median.toFixed(1)} | ${r.min.toFixed(1)} | ${r.max.toFixed(1)} |`);
+} finally {
+  await browser.close();
+  server.kill();
+}
