@@ -591,8 +591,9 @@ impl c2t::train::TrainObserver for RunFolder {
         let elapsed = p.seconds.max(1e-9);
         let rate = p.instances as f64 / elapsed;
         let left = elapsed / p.batch as f64 * (p.batches - p.batch) as f64;
+        let what = if p.imitation { "teacher ATCR" } else { "sampled ATCR" };
         eprint!(
-            "\repoch {} batch {}/{} | {:.1} instances/s | sampled ATCR {:.2}% | loss {:+.5} | epoch done in {:.0}s   ",
+            "\repoch {} batch {}/{} | {:.1} instances/s | {what} {:.2}% | loss {:+.5} | epoch done in {:.0}s   ",
             p.epoch, p.batch, p.batches, rate, p.train_atcr, p.loss, left
         );
     }
@@ -604,8 +605,9 @@ impl c2t::train::TrainObserver for RunFolder {
         record: &c2t::train::EpochRecord,
     ) -> Result<(), c2t::train::TrainError> {
         eprintln!(
-            "\repoch {}: validation ATCR {:.3}% (baseline {:.3}%, p = {:.4}{}), train ATCR {:.3}%, {:.0}s{}",
+            "\repoch {} ({}): validation ATCR {:.3}% (baseline {:.3}%, p = {:.4}{}), train ATCR {:.3}%, {:.0}s{}",
             record.epoch,
+            record.phase,
             record.validation_atcr,
             record.baseline_validation_atcr,
             record.p_value,
@@ -629,7 +631,7 @@ impl c2t::train::TrainObserver for RunFolder {
             &[
                 curve("validation (policy)", |r| r.validation_atcr),
                 curve("validation (baseline)", |r| r.baseline_validation_atcr),
-                curve("train (sampled)", |r| r.train_atcr),
+                curve("train (sampled, or the teacher's when imitating)", |r| r.train_atcr),
             ],
             false,
         );

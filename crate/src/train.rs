@@ -29,10 +29,11 @@ use serde::{Deserialize, Serialize};
 use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
-use crate::model::decode::{decode, DecodeError, Selection};
+use crate::model::decode::{decode, teacher_log_probs, DecodeError, Selection};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
 use crate::rng::derive_seed;
+use crate::search::{improve, SearchOptions};
 use crate::stats::student_t_cdf;
 
 /// One kind of training instance in the data mix.
@@ -85,6 +86,18 @@ pub struct TrainConfig {
     /// The data mix; each batch draws one spec by weight.
     #[serde(default = "default_data")]
     pub data: Vec<DataSpec>,
+    /// Epochs of imitation before REINFORCE, counted in `epochs`: a warm start beyond the
+    /// paper, in which the policy learns to pick the search solver's plans (maximizing
+    /// their log-probability). Default 0: the paper's method from the first epoch.
+    #[serde(default)]
+    pub imitation_epochs: usize,
+    /// Search iterations per teacher plan in the imitation epochs. Default 200.
+    #[serde(default = "default_teacher_iterations")]
+    pub teacher_iterations: usize,
+}
+
+fn default_teacher_iterations() -> usize {
+    200
 }
 
 fn default_variant() -> String {
@@ -155,6 +168,12 @@ impl TrainConfig {
                 return Err(TrainError::Config(format!("{name} must be at least 1")));
             }
         }
+        if config.imitation_epochs > config.epochs {
+            return Err(TrainError::Config(format!("imitation_epochs ({}) counts within epochs ({})", config.imitation_epochs, config.epochs)));
+        }
+        if config.imitation_epochs > 0 && config.teacher_iterations == 0 {
+            return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
+        }
         if !(config.learning_rate > 0.0 && config.learning_rate_decay > 0.0 && config.grad_clip_norm > 0.0) {
             return Err(TrainError::Config("learning_rate, learning_rate_decay and grad_clip_norm must be positive".into()));
         }
@@ -221,10 +240,16 @@ pub struct TrainState {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EpochRecord {
     pub epoch: usize,
+    /// `reinforce` (the paper's method) or `imitation` (learning the search's plans).
+    #[serde(default = "reinforce")]
+    pub phase: String,
     pub learning_rate: f64,
-    /// Mean sampled completion rate on the training batches, in percent.
+    /// Mean completion rate of the episodes trained on, in percent: the policy's samples
+    /// under REINFORCE, the teacher's plans under imitation.
     pub train_atcr: f64,
-    /// Mean greedy baseline completion rate on the training batches, in percent.
+    /// Mean completion rate of what they are measured against, in percent: the greedy
+    /// baseline's episodes under REINFORCE, the greedy heuristic's plans (where the
+    /// teacher's search starts) under imitation.
     pub baseline_train_atcr: f64,
     pub mean_loss: f64,
     /// Mean gradient L2 norm before clipping.
@@ -239,6 +264,10 @@ pub struct EpochRecord {
     pub seconds: f64,
 }
 
+fn reinforce() -> String {
+    "reinforce".into()
+}
+
 /// Progress of one batch, for a progress display.
 #[derive(Debug, Clone, Copy)]
 pub struct BatchProgress {
@@ -248,6 +277,8 @@ pub struct BatchProgress {
     pub instances: usize,
     pub train_atcr: f64,
     pub loss: f64,
+    /// Whether the epoch imitates the search (else it is REINFORCE).
+    pub imitation: bool,
     /// Seconds since the epoch began.
     pub seconds: f64,
 }
@@ -402,17 +433,23 @@ pub fn train(
         let epoch = state.epoch + 1;
         let started = observer.now();
         let (mut sampled_sum, mut baseline_sum, mut loss_sum, mut norm_sum, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
+        let imitation = epoch <= config.imitation_epochs;
         for batch in 0..batches {
             let instances = training_batch(config, epoch, batch)?;
             let refs: Vec<&Instance> = instances.iter().collect();
-            training.seed(derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63));
-            let sampled = decode(&state.policy, &policy_config, &refs, EnvOptions::default(), Selection::Sample, false, &training)?;
-            let greedy = decode(&state.baseline, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &inference)?;
-            let r = completion_rates(&instances, sampled.rollouts.iter().map(|x| x.reward));
-            let rb = completion_rates(&instances, greedy.rollouts.iter().map(|x| x.reward));
-            let advantage: Vec<f32> = r.iter().zip(&rb).map(|(a, b)| (a - b) as f32).collect();
-            let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [instances.len()]), &training);
-            let loss = advantage.mul(sampled.log_probs).neg().mean();
+            let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);
+            let (loss, r, rb) = if imitation {
+                imitation_loss(config, &state.policy, &policy_config, &instances, batch_seed, &training)?
+            } else {
+                training.seed(batch_seed);
+                let sampled = decode(&state.policy, &policy_config, &refs, EnvOptions::default(), Selection::Sample, false, &training)?;
+                let greedy = decode(&state.baseline, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &inference)?;
+                let r = completion_rates(&instances, sampled.rollouts.iter().map(|x| x.reward));
+                let rb = completion_rates(&instances, greedy.rollouts.iter().map(|x| x.reward));
+                let advantage: Vec<f32> = r.iter().zip(&rb).map(|(a, b)| (a - b) as f32).collect();
+                let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [instances.len()]), &training);
+                (advantage.mul(sampled.log_probs).neg().mean(), r, rb)
+            };
             let loss_value: f32 = loss.clone().detach().into_scalar();
             let grads = GradientsParams::from_grads(loss.backward(), &state.policy);
             let mut norm = GradNorm { grads: &grads, sum: 0.0 };
@@ -432,6 +469,7 @@ pub fn train(
                 instances: count,
                 train_atcr: 100.0 * r.iter().sum::<f64>() / n as f64,
                 loss: loss_value as f64,
+                imitation,
                 seconds: observer.now() - started,
             });
         }
@@ -441,6 +479,7 @@ pub fn train(
         let mean = |v: &[f64]| 100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64;
         let record = EpochRecord {
             epoch,
+            phase: if imitation { "imitation".into() } else { reinforce() },
             learning_rate: state.learning_rate,
             train_atcr: 100.0 * sampled_sum / count as f64,
             baseline_train_atcr: 100.0 * baseline_sum / count as f64,
@@ -463,6 +502,40 @@ pub fn train(
         observer.epoch_done(config, &state, &record)?;
     }
     Ok(state)
+}
+
+/// The imitation loss of a batch: the mean negative log-probability of the teacher's
+/// plans (the search from the greedy plan, seeded per batch). Also returns the teacher's
+/// and the greedy plans' completion rates.
+fn imitation_loss(
+    config: &TrainConfig,
+    policy: &PolicyNetwork,
+    policy_config: &PolicyConfig,
+    instances: &[Instance],
+    batch_seed: u64,
+    training: &Device,
+) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let options = EnvOptions::default();
+    let mut teachers = Vec::with_capacity(instances.len());
+    let mut greedy_rewards = Vec::with_capacity(instances.len());
+    for (i, instance) in instances.iter().enumerate() {
+        let start = crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from)?;
+        let search = SearchOptions { iterations: config.teacher_iterations, seed: derive_seed(batch_seed, i as u64), ..Default::default() };
+        teachers.push(improve(instance, &start.plan, &search, &mut |_| true));
+        greedy_rewards.push(start.reward);
+    }
+    let mut traces = Vec::with_capacity(instances.len());
+    for (instance, plan) in instances.iter().zip(&teachers) {
+        traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
+    }
+    let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
+    let refs: Vec<&Instance> = instances.iter().collect();
+    let log_probs = teacher_log_probs(policy, policy_config, &refs, &traces, training)?;
+    Ok((
+        log_probs.neg().mean(),
+        completion_rates(instances, teacher_rewards.into_iter()),
+        completion_rates(instances, greedy_rewards.into_iter()),
+    ))
 }
 
 /// The JSON part of a checkpoint.

@@ -3,7 +3,7 @@
 
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
-use c2t::model::decode::{decode, plan, transformed, InferenceOptions, Selection};
+use c2t::model::decode::{decode, plan, teacher_log_probs, transformed, InferenceOptions, Selection};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -243,4 +243,57 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let grads = loss.backward();
     let params = burn::optim::GradientsParams::from_grads(grads, &network);
     assert!(!params.is_empty(), "some parameter must receive a gradient");
+}
+
+/// Imitation scores a teacher's plan by replaying its picks through the same decoder: for
+/// the network's own greedy plans that must give back exactly the greedy log-probabilities.
+#[test]
+fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
+    for variant in [Variant::C2tJa, Variant::AmJoint] {
+        let (config, network) = small(variant);
+        let batch = instances(4, 14, 2);
+        let refs: Vec<&Instance> = batch.iter().collect();
+        let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
+        let scored = teacher_log_probs(&network, &config, &refs, &traces, &device()).unwrap();
+        let a = greedy.log_probs.into_data().to_vec::<f32>().unwrap();
+        let b = scored.into_data().to_vec::<f32>().unwrap();
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x - y).abs() <= 1e-4 * x.abs().max(1.0), "{variant:?}: greedy {a:?}, as a teacher {b:?}");
+        }
+    }
+}
+
+/// A few gradient steps on a teacher's plans make them more likely, and an invalid
+/// teacher plan is an error, not a panic.
+#[test]
+fn imitation_steps_make_the_teacher_plans_more_likely() {
+    use burn::optim::{AdamConfig, GradientsParams};
+    let (config, _) = small(Variant::C2tJa);
+    let autodiff = device().autodiff();
+    let mut network = config.init(&autodiff).unwrap();
+    let batch = instances(3, 12, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let teachers: Vec<c2t::Trace> = batch
+        .iter()
+        .map(|i| {
+            let start = c2t::rollout(i, EnvOptions::default(), &mut c2t::GreedyPolicy).unwrap().plan;
+            let plan = c2t::search::improve(i, &start, &c2t::search::SearchOptions { iterations: 50, ..Default::default() }, &mut |_| true);
+            c2t::replay(i, &plan, EnvOptions::default()).unwrap().trace()
+        })
+        .collect();
+    let mut optimizer = AdamConfig::new().init();
+    let mean = |network: &PolicyNetwork| -> f32 { teacher_log_probs(network, &config, &refs, &teachers, &autodiff).unwrap().mean().into_scalar() };
+    let before = mean(&network);
+    for _ in 0..8 {
+        let loss = teacher_log_probs(&network, &config, &refs, &teachers, &autodiff).unwrap().neg().mean();
+        let grads = GradientsParams::from_grads(loss.backward(), &network);
+        network = optimizer.step(1e-3, network, grads);
+    }
+    let after = mean(&network);
+    assert!(after > before, "log-probability of the teacher plans: {before} before, {after} after");
+
+    let mut broken = teachers[0].clone();
+    broken.rounds[0].assignments[0].1 = batch[0].num_tasks() + 5;
+    assert!(teacher_log_probs(&network, &config, &refs[..1], &[broken], &autodiff).is_err());
 }

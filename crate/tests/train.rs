@@ -18,6 +18,8 @@ epochs = 4
 instances_per_epoch = 48
 batch_size = 8
 validation_instances = 8
+imitation_epochs = 1
+teacher_iterations = 20
 
 [model]
 d_model = 16

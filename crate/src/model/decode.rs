@@ -26,6 +26,7 @@ use super::features::{node_inputs, round_data};
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::{Instance, Task};
 use crate::mdp::{Env, EnvOptions, MdpError};
+use crate::plan::Trace;
 use crate::policy::Rollout;
 use crate::validate::validate;
 
@@ -131,6 +132,61 @@ pub async fn decode_async(
     inspect: bool,
     device: &Device,
 ) -> Result<Decoded, DecodeError> {
+    decode_with(network, config, instances, env_options, Picker::Policy(selection), inspect, device).await
+}
+
+/// The log-probability the network gives to each teacher's sequence of picks (a trace's
+/// rounds, each round's pairs in the trace's order), for imitation: `[batch]`, tracked by
+/// autodiff on an autodiff device. A plan becomes a teacher through
+/// [`replay`](crate::mdp::replay), which picks each round's pairs in UAV order. A teacher
+/// that breaks a rule of the MDP is an error.
+pub fn teacher_log_probs(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    teachers: &[Trace],
+    device: &Device,
+) -> Result<Tensor<1>, DecodeError> {
+    let rounds: Vec<Vec<Vec<(usize, usize)>>> =
+        teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
+    let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Teacher(&rounds), false, device))?;
+    Ok(decoded.log_probs)
+}
+
+/// How the pairs of each round are chosen.
+#[derive(Clone, Copy)]
+enum Picker<'a> {
+    /// By the network, greedily or by sampling.
+    Policy(Selection),
+    /// As the teacher did: `teacher[b][r]` holds round `r + 1`'s `(uav, node)` pairs of
+    /// instance `b`, in pick order.
+    Teacher(&'a [Vec<Vec<(usize, usize)>>]),
+}
+
+/// The teacher's flat picks of a round, `[batch * uavs]`, `-1` where nothing is picked.
+fn teacher_choices(teacher: &[Vec<Vec<(usize, usize)>>], envs: &[Env<'_>], round: usize, uavs: usize, nodes: usize) -> Vec<i64> {
+    let mut choices = vec![-1i64; envs.len() * uavs];
+    for (b, env) in envs.iter().enumerate() {
+        if env.is_done() {
+            continue;
+        }
+        let pairs = teacher[b].get(round - 1).map(Vec::as_slice).unwrap_or_default();
+        for (k, &(u, j)) in pairs.iter().enumerate().take(uavs) {
+            choices[b * uavs + k] = (u * nodes + j) as i64;
+        }
+    }
+    choices
+}
+
+async fn decode_with(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    env_options: EnvOptions,
+    picker: Picker<'_>,
+    inspect: bool,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
     if instances.is_empty() {
         return Err(DecodeError::EmptyBatch);
     }
@@ -169,19 +225,28 @@ pub async fn decode_async(
         let inputs = data.to_tensors(batch, uavs, nodes, device);
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded, inputs);
-        let picked = allocate(outputs.logits, feasible, selection, inspect);
+        let (selection, forced) = match picker {
+            Picker::Policy(selection) => (selection, None),
+            Picker::Teacher(teacher) => (Selection::Greedy, Some(teacher_choices(teacher, &envs, round, uavs, nodes))),
+        };
+        let forced_tensor = forced.as_ref().map(|f| Tensor::<2, Int>::from_data(TensorData::new(f.clone(), [batch, uavs]), device));
+        let picked = allocate(outputs.logits, feasible, selection, forced_tensor, inspect);
         log_probs = log_probs.add(picked.log_prob);
         // One read per round: the chosen pairs (exact as floats, being below 2^24), and
-        // what is inspected of the first instance.
+        // what is inspected of the first instance. A teacher's pairs are known already.
         let mut reads = Reads::default();
-        let choices_at = reads.push(picked.choices.float());
+        let choices_at = if forced.is_none() { Some(reads.push(picked.choices.float())) } else { None };
         let history_at = match (inspect, outputs.history_attention) {
             (true, Some(weights)) => Some(reads.push(weights.slice([0..1]))),
             _ => None,
         };
         let probabilities_at: Vec<usize> = picked.first_probabilities.into_iter().map(|p| reads.push(p)).collect();
         let values = reads.read().await?;
-        let choices: Vec<i64> = values[choices_at].iter().map(|&c| c as i64).collect();
+        let choices: Vec<i64> = match (choices_at, forced) {
+            (Some(at), _) => values[at].iter().map(|&c| c as i64).collect(),
+            (None, Some(forced)) => forced,
+            (None, None) => unreachable!("the choices are read unless a teacher gave them"),
+        };
         if inspect {
             let history = history_at.map(|at| values[at].as_slice());
             let probabilities: Vec<&[f32]> = probabilities_at.iter().map(|&at| values[at].as_slice()).collect();
@@ -225,7 +290,8 @@ struct Picked {
 ///
 /// # Shapes
 /// - logits, feasible: `[batch, uavs, nodes]`
-fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, inspect: bool) -> Picked {
+/// - forced (a teacher's picks): `[batch, uavs]`, `-1` where nothing is picked
+fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, forced: Option<Tensor<2, Int>>, inspect: bool) -> Picked {
     let [batch, uavs, nodes] = logits.dims();
     let device = logits.device();
     let flat_logits = logits.reshape([batch, uavs * nodes]);
@@ -234,7 +300,7 @@ fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, 
     let mut log_prob = Tensor::<2>::zeros([batch, 1], &device);
     let mut first_probabilities = Vec::new();
     let not_base = Tensor::<1, Int>::arange(0..nodes as i64, &device).not_equal_elem(0).reshape([1, 1, nodes]).repeat_dim(0, batch).repeat_dim(1, uavs);
-    for _ in 0..uavs {
+    for k in 0..uavs {
         let open_flat = open.clone().reshape([batch, uavs * nodes]);
         let any = open_flat.clone().any_dim(1);
         let masked = flat_logits.clone().mask_fill(open_flat.bool_not(), MASKED);
@@ -242,14 +308,16 @@ fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, 
         if inspect {
             first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
         }
-        let scores = match selection {
-            Selection::Greedy => masked.detach(),
-            Selection::Sample => {
-                let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
-                masked.detach().add(uniform.log().neg().log().neg())
-            }
+        let index = match &forced {
+            Some(forced) => forced.clone().slice([0..batch, k..k + 1]).clamp_min(0),
+            None => match selection {
+                Selection::Greedy => masked.detach().argmax(1),
+                Selection::Sample => {
+                    let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
+                    masked.detach().add(uniform.log().neg().log().neg()).argmax(1)
+                }
+            },
         };
-        let index = scores.argmax(1);
         log_prob = log_prob.add(log_p.gather(1, index.clone()).mul(any.clone().float()));
         let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
         let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
