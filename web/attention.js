@@ -75,10 +75,10 @@ export function renderRound(container, inspection, round, pickIndex) {
     .join('');
   container.innerHTML = `<h4>Decision of round ${round}</h4>`
     + (picks.length === 0 ? '<p class="note">Every UAV was already home.</p>' : `<div class="picks">${buttons}</div>`
-      + `<p class="caption">Probabilities before pick ${picks.indexOf(pick) + 1} (UAV ${pick.uav} → ${pick.node === 0 ? 'base' : `task ${pick.node}`}, p = ${pick.probabilities[pick.uav][pick.node].toFixed(3)}); rows are UAVs, columns nodes (0 is the base); masked pairs are blank.</p>`
+      + `<p class="caption">Probabilities before pick ${picks.indexOf(pick) + 1} (UAV ${pick.uav} → ${pick.node === 0 ? 'base' : `task ${pick.node}`}, p = ${pick.probabilities[pick.uav][pick.node].toFixed(3)}); rows are UAVs, columns nodes (0 is the base); masked pairs are blank; the boxes are the round's joint action, the thick one this pick.</p>`
       + '<canvas class="heatmap"></canvas>')
     + (view.history_attention.length > 0 ? '<p class="caption">PHA: each UAV\'s attention over its own history (nodes it has visited):</p><div class="pha"></div>' : '');
-  if (pick) heatmap(container.querySelector('canvas.heatmap'), pick);
+  if (pick) heatmap(container.querySelector('canvas.heatmap'), pick, picks);
   const pha = container.querySelector('.pha');
   if (pha) {
     pha.innerHTML = view.history_attention
@@ -92,7 +92,9 @@ export function renderRound(container, inspection, round, pickIndex) {
   return picks.length;
 }
 
-function heatmap(canvas, pick) {
+// The chosen joint action is marked: every pair of the round boxed thinly, the pick
+// shown boxed thickly.
+function heatmap(canvas, pick, picks) {
   const rows = pick.probabilities.length;
   const columns = pick.probabilities[0].length;
   const cell = Math.max(2, Math.min(14, Math.floor(600 / columns)));
@@ -111,7 +113,9 @@ function heatmap(canvas, pick) {
     }
   }
   c.strokeStyle = '#000';
-  c.lineWidth = 2;
-  c.strokeRect(pick.node * cell + 1, pick.uav * height + 1, cell - 2, height - 3);
-  canvas.title = 'Probability of each (UAV, node) pair; darker is likelier; the box is the chosen pair';
+  for (const p of picks) {
+    c.lineWidth = p === pick ? 2.5 : 1;
+    c.strokeRect(p.node * cell + 1, p.uav * height + 1, cell - 2, height - 3);
+  }
+  canvas.title = 'Probability of each (UAV, node) pair; darker is likelier; boxes: the round\'s joint action, the thick one this pick';
 }
