@@ -45,6 +45,11 @@ struct Solution {
     lengths: Vec<f64>,
 }
 
+/// How many nearest tasks the exchange and relocate moves consider for each task.
+const NEIGHBOURS: usize = 8;
+/// Most rounds of local moves in one polish.
+const POLISH_PASSES: usize = 4;
+
 /// Weight of distance against reward in the objective: ties in reward go to shorter routes.
 const DISTANCE_WEIGHT: f64 = 1e-3;
 
@@ -213,6 +218,165 @@ impl Solution {
     fn visited(&self) -> Vec<usize> {
         self.routes.iter().flatten().copied().collect()
     }
+
+    /// The local moves that keep every visited task and shorten the routes, applied until
+    /// none helps (at most `passes` rounds of all three): reversing a segment of a route
+    /// (2-opt), exchanging two tasks between routes, and relocating a task to another
+    /// route. Each keeps the plan feasible: ranges are recomputed exactly in route order,
+    /// and every dependency stays strictly earlier in rounds. Shorter routes leave range
+    /// for the next repair to spend. Returns whether anything changed.
+    fn polish(&mut self, instance: &Instance, neighbours: &[Vec<usize>], passes: usize) -> bool {
+        let mut changed = false;
+        for _ in 0..passes {
+            let mut improved = false;
+            for route in 0..self.routes.len() {
+                improved |= self.two_opt(instance, route);
+            }
+            improved |= self.exchange(instance, neighbours);
+            improved |= self.relocate(instance, neighbours);
+            if !improved {
+                break;
+            }
+            changed = true;
+        }
+        changed
+    }
+
+    /// Whether `route` may take the order `trial` (the same tasks, or with one task swapped
+    /// in from another route, whose own round is given by `elsewhere`): every prerequisite
+    /// strictly earlier and every visited dependent strictly later, and the range kept.
+    fn route_fits(&self, instance: &Instance, route: usize, trial: &[usize], elsewhere: &dyn Fn(usize) -> Option<usize>) -> bool {
+        if route_length(instance, trial.iter().copied()) > instance.uavs()[route].range + RANGE_TOLERANCE {
+            return false;
+        }
+        let in_trial = |t: usize| trial.iter().position(|&x| x == t).map(|p| p + 1);
+        let round_of = |t: usize| in_trial(t).or_else(|| elsewhere(t));
+        trial.iter().enumerate().all(|(p, &t)| {
+            let round = p + 1;
+            instance.prerequisites(t).iter().all(|&q| round_of(q).is_some_and(|rq| rq < round))
+                && instance.successors(t).iter().all(|&d| round_of(d).is_none_or(|rd| rd > round))
+        })
+    }
+
+    /// 2-opt within one route: the first segment reversal that shortens it and keeps the
+    /// rounds' order of dependencies.
+    fn two_opt(&mut self, instance: &Instance, route: usize) -> bool {
+        let nodes = self.routes[route].clone();
+        let at = |p: isize| if p < 0 || p as usize >= nodes.len() { BASE } else { nodes[p as usize] };
+        for i in 0..nodes.len() {
+            for j in i + 1..nodes.len() {
+                let (before, first, last, after) = (at(i as isize - 1), nodes[i], nodes[j], at(j as isize + 1));
+                let delta = instance.distance(before, last) + instance.distance(first, after)
+                    - instance.distance(before, first)
+                    - instance.distance(last, after);
+                if delta >= -1e-12 {
+                    continue;
+                }
+                let mut trial = nodes.clone();
+                trial[i..=j].reverse();
+                let elsewhere = |t: usize| self.place[t].filter(|&(r, _)| r != route).map(|(_, p)| p + 1);
+                if self.route_fits(instance, route, &trial, &elsewhere) {
+                    self.routes[route] = trial;
+                    self.reindex(instance);
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Exchanges between routes: the first swap of a task with one of its neighbours in
+    /// another route (each keeping the other's position, so no other round moves) that
+    /// shortens the two routes together.
+    fn exchange(&mut self, instance: &Instance, neighbours: &[Vec<usize>]) -> bool {
+        for a in self.visited() {
+            for &b in &neighbours[a] {
+                let (Some((ra, pa)), Some((rb, pb))) = (self.place[a], self.place[b]) else { continue };
+                if ra == rb {
+                    continue;
+                }
+                let delta = |route: usize, position: usize, old: usize, new: usize| {
+                    let nodes = &self.routes[route];
+                    let before = if position == 0 { BASE } else { nodes[position - 1] };
+                    let after = nodes.get(position + 1).copied().unwrap_or(BASE);
+                    instance.distance(before, new) + instance.distance(new, after) - instance.distance(before, old) - instance.distance(old, after)
+                };
+                if delta(ra, pa, a, b) + delta(rb, pb, b, a) >= -1e-12 {
+                    continue;
+                }
+                let (mut trial_a, mut trial_b) = (self.routes[ra].clone(), self.routes[rb].clone());
+                trial_a[pa] = b;
+                trial_b[pb] = a;
+                let swapped = |t: usize| match t {
+                    _ if t == a => Some(pb + 1),
+                    _ if t == b => Some(pa + 1),
+                    _ => self.round(t),
+                };
+                let outside_a = |t: usize| if self.place[t].is_some_and(|(r, _)| r == ra) && t != a { None } else { swapped(t) };
+                let outside_b = |t: usize| if self.place[t].is_some_and(|(r, _)| r == rb) && t != b { None } else { swapped(t) };
+                if self.route_fits(instance, ra, &trial_a, &outside_a) && self.route_fits(instance, rb, &trial_b, &outside_b) {
+                    self.routes[ra] = trial_a;
+                    self.routes[rb] = trial_b;
+                    self.reindex(instance);
+                    return true;
+                }
+            }
+        }
+        false
+    }
+
+    /// Relocation between routes: the first move of a task next to one of its neighbours
+    /// in another route that saves more distance where it leaves than it costs where it
+    /// arrives, with the whole plan checked afterwards (the tasks after it in its old route
+    /// move a round earlier, those in the new one a round later).
+    fn relocate(&mut self, instance: &Instance, neighbours: &[Vec<usize>]) -> bool {
+        for task in self.visited() {
+            let (from, position) = self.place[task].expect("visited");
+            let nodes = &self.routes[from];
+            let before = if position == 0 { BASE } else { nodes[position - 1] };
+            let after = nodes.get(position + 1).copied().unwrap_or(BASE);
+            let saving = instance.distance(before, task) + instance.distance(task, after) - instance.distance(before, after);
+            for &near in &neighbours[task] {
+                let Some((to, near_position)) = self.place[near] else { continue };
+                if to == from {
+                    continue;
+                }
+                for slot in [near_position, near_position + 1] {
+                    let target = &self.routes[to];
+                    let a = if slot == 0 { BASE } else { target[slot - 1] };
+                    let b = target.get(slot).copied().unwrap_or(BASE);
+                    let cost = instance.distance(a, task) + instance.distance(task, b) - instance.distance(a, b);
+                    if cost >= saving - 1e-12 || self.lengths[to] + cost > instance.uavs()[to].range + RANGE_TOLERANCE {
+                        continue;
+                    }
+                    let mut candidate = self.clone();
+                    candidate.routes[from].remove(position);
+                    candidate.routes[to].insert(slot, task);
+                    candidate.reindex(instance);
+                    if candidate.is_feasible(instance) {
+                        *self = candidate;
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+}
+
+/// Each task's nearest other tasks, the candidates of the exchange and relocate moves.
+fn nearest_tasks(instance: &Instance, count: usize) -> Vec<Vec<usize>> {
+    (0..instance.num_nodes())
+        .map(|t| {
+            if t == BASE {
+                return Vec::new();
+            }
+            let mut others: Vec<usize> = (1..instance.num_nodes()).filter(|&o| o != t).collect();
+            others.sort_by(|&a, &b| instance.distance(t, a).total_cmp(&instance.distance(t, b)));
+            others.truncate(count);
+            others
+        })
+        .collect()
 }
 
 /// The closed route's length, summed leg by leg in route order as the validator sums it.
@@ -303,8 +467,12 @@ pub fn improve(
     let mut rng = Rng::seed_from(options.seed);
     let valid_start = crate::validate::validate(instance, start).is_valid();
     let routes = if valid_start { start.routes.clone() } else { vec![Vec::new(); instance.num_uavs()] };
+    let neighbours = nearest_tasks(instance, NEIGHBOURS);
     let mut current = Solution::from_routes(instance, routes);
     current.repair(instance, false, &mut rng);
+    if current.polish(instance, &neighbours, POLISH_PASSES) {
+        current.repair(instance, false, &mut rng);
+    }
     let mut best = current.clone();
     let (mut current_value, mut best_value) = (current.objective(instance), best.objective(instance));
     for iteration in 0..options.iterations {
@@ -317,6 +485,11 @@ pub fn improve(
         let removed = destroy(instance, &candidate, options, &mut rng);
         candidate.remove(instance, &removed);
         candidate.repair(instance, rng.chance(0.5), &mut rng);
+        // Local moves are dearer than a destroy-and-repair step, so they are spent where
+        // they pay: on a candidate that would be the best so far.
+        if candidate.objective(instance) > best_value + 1e-12 && candidate.polish(instance, &neighbours, POLISH_PASSES) {
+            candidate.repair(instance, false, &mut rng);
+        }
         debug_assert!(candidate.is_feasible(instance));
         let value = candidate.objective(instance);
         let temperature = options.start_temperature * (1.0 - iteration as f64 / options.iterations as f64).max(1e-3);
@@ -351,6 +524,55 @@ mod tests {
             assert!(report.is_valid(), "{structure:?}: {:?}", report.violations);
             assert!(report.metrics.reward >= greedy.reward, "{structure:?}: {} < {}", report.metrics.reward, greedy.reward);
         }
+    }
+
+    #[test]
+    fn local_moves_keep_every_task_keep_plans_feasible_and_only_shorten() {
+        let mut moved = 0;
+        for k in 0..12u64 {
+            let structure = Structure::ALL[k as usize % 4];
+            let instance = generate(&GeneratorConfig::new(structure, 30 + 10 * k as usize, 2 + k as usize % 3, 1.6), 17, k).unwrap();
+            let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();
+            let mut solution = Solution::from_routes(&instance, greedy.plan.routes.clone());
+            let length: f64 = solution.lengths.iter().sum();
+            let mut before = solution.visited();
+            let changed = solution.polish(&instance, &nearest_tasks(&instance, NEIGHBOURS), POLISH_PASSES);
+            let mut after = solution.visited();
+            before.sort_unstable();
+            after.sort_unstable();
+            assert_eq!(before, after, "{structure:?}: the same tasks stay visited");
+            assert!(solution.is_feasible(&instance));
+            let plan = Plan { instance: String::new(), routes: solution.routes.clone() };
+            assert!(validate(&instance, &plan).is_valid());
+            let shorter: f64 = solution.lengths.iter().sum();
+            assert!(shorter <= length + 1e-12);
+            assert_eq!(changed, shorter < length - 1e-12);
+            moved += changed as usize;
+        }
+        assert!(moved > 0, "greedy routes leave something for the local moves to shorten");
+    }
+
+    #[test]
+    fn two_opt_untangles_a_crossing_route_but_not_against_a_dependency() {
+        let tasks = [(0.2, 0.2), (0.8, 0.8), (0.8, 0.2), (0.2, 0.8)]
+            .iter()
+            .map(|&(x, y)| crate::instance::Task { pos: glam::DVec2::new(x, y), reward: 1.0 })
+            .collect::<Vec<_>>();
+        let make = |dependencies: Vec<(usize, usize)>| {
+            Instance::new("cross", glam::DVec2::new(0.5, 0.0), tasks.clone(), dependencies, vec![crate::instance::Uav { range: 10.0 }]).unwrap()
+        };
+        let free = make(vec![]);
+        let mut solution = Solution::from_routes(&free, vec![vec![1, 2, 3, 4]]);
+        let length = solution.lengths[0];
+        assert!(solution.two_opt(&free, 0));
+        assert!(solution.lengths[0] < length);
+        // Task 2 needs task 3 before it in the rounds: every reversal that shortens the
+        // route puts 3 after 2 or is blocked otherwise.
+        let bound = make(vec![(2, 3)]);
+        let mut solution = Solution::from_routes(&bound, vec![vec![1, 2, 3, 4]]);
+        while solution.two_opt(&bound, 0) {}
+        assert!(solution.is_feasible(&bound));
+        assert!(solution.round(2) < solution.round(3));
     }
 
     #[test]
