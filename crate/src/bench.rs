@@ -46,6 +46,99 @@ impl Family {
     }
 }
 
+/// The paper's three experiments (section V), each a set of families and methods.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Suite {
+    /// Table I: T80U4 to T200U6, Mixed, range 1.8.
+    Scale,
+    /// Table II: T120U4, range 2.0, the four structures, with the ablations.
+    Structures,
+    /// Table III: T150U6 Mixed under perception radii from full information down to 0.2.
+    Observability,
+}
+
+/// A model the suites name, by variant (`c2t-ja`, `am-joint`, `no-cga`, `no-pha`, `no-ce`).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct SuiteModel {
+    pub variant: String,
+    pub label: String,
+    pub file: String,
+}
+
+/// One method of a suite: a `--solver` spec (see `c2t bench --help`) with its label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SuiteMethod {
+    pub spec: String,
+    /// Why it is left out (a model that is not shipped), if it is.
+    pub missing: Option<String>,
+}
+
+impl Suite {
+    pub const ALL: [Suite; 3] = [Suite::Scale, Suite::Structures, Suite::Observability];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Suite::Scale => "scale",
+            Suite::Structures => "structures",
+            Suite::Observability => "observability",
+        }
+    }
+
+    pub fn parse(text: &str) -> Result<Self, String> {
+        crate::parse_name(text, &Self::ALL, Self::name, "suite")
+    }
+
+    /// The families, as [`Family::parse`] names them.
+    pub fn families(self) -> Vec<String> {
+        let names: &[&str] = match self {
+            Suite::Scale => &["T80U4", "T80U6", "T100U4", "T100U6", "T150U4", "T150U6", "T200U4", "T200U6"],
+            Suite::Structures => &["T120U4-mixed", "T120U4-divergent", "T120U4-convergent", "T120U4-long-chain"],
+            Suite::Observability => &["T150U6"],
+        };
+        names.iter().map(|n| n.to_string()).collect()
+    }
+
+    /// The methods, with `time` seconds for the search and the exact solver, and the models
+    /// found by variant in `models` (a method whose model is missing is kept, marked).
+    pub fn methods(self, models: &[SuiteModel], time: f64) -> Vec<SuiteMethod> {
+        let model = |variant: &str| models.iter().find(|m| m.variant == variant);
+        let with_model = |variant: &str, label: &str, options: &str| match model(variant) {
+            Some(m) => SuiteMethod { spec: format!("{label}=model:{}{options}", m.file), missing: None },
+            None => SuiteMethod { spec: label.to_string(), missing: Some(format!("no {variant} model in the model index")) },
+        };
+        let plain = |spec: String| SuiteMethod { spec, missing: None };
+        match self {
+            Suite::Scale | Suite::Structures => {
+                let mut methods = vec![
+                    plain(format!("exact {time} s=exact,time={time}")),
+                    plain(format!("search {time} s=search,time={time},iterations=1000000000")),
+                    plain("greedy heuristic=greedy".to_string()),
+                    with_model("am-joint", "AM-joint", ""),
+                    with_model("c2t-ja", "C2T-JA", ""),
+                    with_model("c2t-ja", "C2T-JA best of 16 ×8", ",samples=16,symmetries"),
+                    match model("c2t-ja") {
+                        Some(m) => plain(format!("C2T-JA + search {time} s=model:{},then-search={time}", m.file)),
+                        None => SuiteMethod { spec: "C2T-JA + search".into(), missing: Some("no c2t-ja model in the model index".into()) },
+                    },
+                ];
+                if self == Suite::Structures {
+                    methods.push(with_model("no-cga", "w/o CGA", ""));
+                    methods.push(with_model("no-pha", "w/o PHA", ""));
+                    methods.push(with_model("no-ce", "w/o CE", ""));
+                }
+                methods
+            }
+            Suite::Observability => {
+                let mut methods = vec![with_model("c2t-ja", "C2T-JA static", "")];
+                for radius in ["0.5", "0.4", "0.3", "0.2"] {
+                    methods.push(with_model("c2t-ja", &format!("C2T-JA radius {radius}"), &format!(",radius={radius}")));
+                }
+                methods
+            }
+        }
+    }
+}
+
 /// One method's results on one family.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct BenchRow {

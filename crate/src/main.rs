@@ -55,18 +55,30 @@ struct ServeArgs {
 
 #[derive(Args)]
 struct BenchArgs {
+    /// One of the paper's experiments: scale (Table I), structures (Table II) or
+    /// observability (Table III), with its families and methods; `--family` replaces its
+    /// families, `--solver` adds methods.
+    #[arg(long)]
+    suite: Option<String>,
     /// An instance family: a preset (T100U4, T120U4-long-chain, ...) or
     /// T<m>U<n>[-<structure>][@<range>]. Repeat for several.
-    #[arg(long = "family", required = true)]
+    #[arg(long = "family", required_unless_present = "suite")]
     families: Vec<String>,
-    /// A method: [LABEL=]greedy | random | search | model:FILE; a model may take
-    /// ,samples=N and ,symmetries, the search ,time=SECONDS and ,iterations=N. Repeat for
-    /// several.
-    #[arg(long = "solver", required = true)]
+    /// A method: [LABEL=]greedy | random | search | exact | model:FILE; a model may take
+    /// ,samples=N, ,symmetries, ,radius=R (partial observability) and ,then-search=SECONDS
+    /// (the search warm-started from the model's plan), the search and the exact solver
+    /// ,time=SECONDS, the search ,iterations=N. Repeat for several.
+    #[arg(long = "solver", required_unless_present = "suite")]
     solvers: Vec<String>,
-    /// Instances per family.
-    #[arg(long, default_value_t = 100)]
-    count: u64,
+    /// Instances per family (default 100, or 10 for a suite).
+    #[arg(long)]
+    count: Option<u64>,
+    /// For a suite: the time limit of the search and the exact solver, in seconds.
+    #[arg(long, default_value_t = 2.0)]
+    time_limit: f64,
+    /// For a suite: the model index naming the models by variant.
+    #[arg(long, default_value = MODEL_INDEX)]
+    models: PathBuf,
     /// Seed of the instances (each family draws instances 0..count of this seed).
     #[arg(long, default_value_t = 2026)]
     seed: u64,
@@ -370,6 +382,8 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
 
 /// The shipped C2T-JA model, used by `--solver model` without `--model`.
 const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-short-c2t-ja/model.c2t");
+/// The index of the shipped models, by variant (the web page reads it too).
+const MODEL_INDEX: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/index.json");
 
 fn model_for(args: &SolverArgs) -> Result<Option<LoadedModel>, Failure> {
     match (&args.model, args.solver.as_str()) {
@@ -680,7 +694,18 @@ fn run_train(args: TrainArgs) -> Outcome {
 }
 
 /// A `--solver` of `c2t bench`: its label, the solver, and a time limit for the search.
-fn bench_solver(spec: &str) -> Result<(String, Solver, Option<f64>), Failure> {
+/// A method of `c2t bench`, parsed from its `--solver` spec.
+struct BenchMethod {
+    label: String,
+    solver: Solver,
+    time_limit: Option<f64>,
+    /// The perception radius the method plans under, if any.
+    radius: Option<f64>,
+    /// Seconds of search warm-started from the solver's plan, if any.
+    then_search: Option<f64>,
+}
+
+fn bench_solver(spec: &str) -> Result<BenchMethod, Failure> {
     let (label, rest) = match spec.split_once('=') {
         Some((label, rest)) if !label.contains([':', ',']) => (Some(label.to_string()), rest),
         _ => (None, spec),
@@ -690,9 +715,14 @@ fn bench_solver(spec: &str) -> Result<(String, Solver, Option<f64>), Failure> {
     let mut options = InferenceOptions::default();
     let mut search = c2t::search::SearchOptions::default();
     let mut time_limit = None;
+    let (mut radius, mut then_search) = (None, None);
     let number = |n: &str| n.parse::<f64>().ok().filter(|x| x.is_finite() && *x > 0.0);
     for option in parts {
         match option.split_once('=') {
+            Some(("radius", r)) => radius = Some(number(r).ok_or_else(|| Failure(format!("--solver {spec}: radius must be a positive distance")))?),
+            Some(("then-search", t)) if kind.starts_with("model:") => {
+                then_search = Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: then-search must be positive seconds")))?)
+            }
             Some(("samples", n)) => {
                 options.samples = n.parse().map_err(|_| Failure(format!("--solver {spec}: samples must be a number")))?
             }
@@ -719,25 +749,89 @@ fn bench_solver(spec: &str) -> Result<(String, Solver, Option<f64>), Failure> {
             SolverName::Exact => exact_solver(time_limit, None)?,
         },
     };
-    Ok((label.unwrap_or_else(|| spec.to_string()), solver, time_limit))
+    Ok(BenchMethod { label: label.unwrap_or_else(|| spec.to_string()), solver, time_limit, radius, then_search })
+}
+
+/// The models of the model index (`models/index.json`), by variant.
+fn suite_models(index: &Path) -> Result<Vec<c2t::bench::SuiteModel>, Failure> {
+    #[derive(serde::Deserialize)]
+    struct Index {
+        models: Vec<Entry>,
+    }
+    #[derive(serde::Deserialize)]
+    struct Entry {
+        id: String,
+        label: String,
+        file: String,
+    }
+    let text = std::fs::read_to_string(index).map_err(|e| Failure(format!("{}: {e}", index.display())))?;
+    let parsed: Index = serde_json::from_str(&text).map_err(|e| Failure(format!("{}: {e}", index.display())))?;
+    let root = index.parent().and_then(Path::parent).unwrap_or(Path::new("."));
+    Ok(parsed
+        .models
+        .into_iter()
+        .map(|m| c2t::bench::SuiteModel { variant: m.id, label: m.label, file: root.join(&m.file).to_string_lossy().into_owned() })
+        .collect())
+}
+
+/// What the run was measured on, for the tables.
+fn machine() -> serde_json::Value {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|info| info.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
+        .unwrap_or_else(|| "unknown".into());
+    let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    serde_json::json!({ "cpu": cpu, "threads": threads, "os": std::env::consts::OS, "arch": std::env::consts::ARCH, "backend": "flex (CPU, one thread)" })
 }
 
 fn run_bench(args: BenchArgs) -> Outcome {
-    let families = args.families.iter().map(|f| c2t::bench::Family::parse(f)).collect::<Result<Vec<_>, _>>()?;
-    let solvers = args.solvers.iter().map(|s| bench_solver(s)).collect::<Result<Vec<_>, _>>()?;
+    let suite = args.suite.as_deref().map(c2t::bench::Suite::parse).transpose().map_err(Failure)?;
+    let count = args.count.unwrap_or(if suite.is_some() { 10 } else { 100 });
+    let mut family_names = args.families.clone();
+    let mut specs = Vec::new();
+    let mut missing = Vec::new();
+    if let Some(suite) = suite {
+        if !(args.time_limit.is_finite() && args.time_limit > 0.0) {
+            return Err(Failure("--time-limit must be positive seconds".into()));
+        }
+        if family_names.is_empty() {
+            family_names = suite.families();
+        }
+        for method in suite.methods(&suite_models(&args.models)?, args.time_limit) {
+            match method.missing {
+                None => specs.push(method.spec),
+                Some(reason) => missing.push((method.spec, reason)),
+            }
+        }
+    }
+    specs.extend(args.solvers.iter().cloned());
+    let families = family_names.iter().map(|f| c2t::bench::Family::parse(f)).collect::<Result<Vec<_>, _>>()?;
+    let solvers = specs.iter().map(|s| bench_solver(s)).collect::<Result<Vec<_>, _>>()?;
     let mut rows = Vec::new();
     for family in &families {
-        let instances = (0..args.count).map(|i| generate(&family.config, args.seed, i)).collect::<Result<Vec<_>, _>>()?;
-        for (label, solver, time_limit) in &solvers {
+        let instances = (0..count).map(|i| generate(&family.config, args.seed, i)).collect::<Result<Vec<_>, _>>()?;
+        for method in &solvers {
+            let label = &method.label;
+            let env = env_options(method.radius)?;
             let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
             let mut failed = None;
             for (i, instance) in instances.iter().enumerate() {
-                let solver = match solver {
+                let solver = match &method.solver {
                     Solver::Random(_) => Solver::Random(derive_seed(args.seed, i as u64)),
                     other => other.clone(),
                 };
                 let start = Instant::now();
-                let outcome = match solve_with_stop(instance, EnvOptions::default(), &solver, &mut stopwatch(*time_limit, false)) {
+                let solved = solve_with_stop(instance, env, &solver, &mut stopwatch(method.time_limit, false)).and_then(|outcome| match method.then_search {
+                    // The search plans with full information, from the model's plan.
+                    Some(limit) => solve_with_stop(
+                        instance,
+                        EnvOptions::default(),
+                        &Solver::Search(c2t::search::SearchOptions { iterations: usize::MAX, ..Default::default() }, Some(outcome.plan)),
+                        &mut stopwatch(Some(limit), false),
+                    ),
+                    None => Ok(outcome),
+                });
+                let outcome = match solved {
                     Ok(outcome) => outcome,
                     Err(e) => {
                         // A solver that refuses an instance (the exact one on large sizes) gets
@@ -767,11 +861,35 @@ fn run_bench(args: BenchArgs) -> Outcome {
             });
         }
     }
+    for (spec, reason) in &missing {
+        for family in &families {
+            rows.push(c2t::bench::BenchRow {
+                family: family.name.clone(),
+                method: spec.clone(),
+                atcr: Summary::of(&[]),
+                seconds: Summary::of(&[]),
+                gap: 0.0,
+                failed: Some(reason.clone()),
+            });
+        }
+    }
     c2t::bench::fill_gaps(&mut rows);
+    let machine = machine();
     if args.json {
-        let out = serde_json::json!({ "count": args.count, "seed": args.seed, "rows": rows });
+        let out = serde_json::json!({ "suite": suite.map(|s| s.name()), "count": count, "seed": args.seed, "machine": machine, "rows": rows });
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
+        if let Some(suite) = suite {
+            println!(
+                "Suite {}: {count} instances per family from seed {}; search and exact limited to {} s; {} ({} threads), backend {}.\n",
+                suite.name(),
+                args.seed,
+                args.time_limit,
+                machine["cpu"].as_str().unwrap_or("unknown"),
+                machine["threads"],
+                machine["backend"].as_str().unwrap_or("")
+            );
+        }
         print!("{}", c2t::bench::markdown(&rows));
     }
     Ok(())

@@ -144,6 +144,33 @@ fn bench_prints_the_papers_table_layout() {
     assert!(stderr(&out).contains("samples and symmetries go with model:FILE"), "{}", stderr(&out));
 }
 
+/// The paper's three experiments stay runnable: each suite at a tiny count, on a small
+/// family in place of its own, with every method it names.
+#[test]
+fn every_suite_runs_at_a_tiny_count() {
+    for (suite, methods) in [("scale", 7), ("structures", 10), ("observability", 5)] {
+        let out = c2t(&["bench", "--suite", suite, "--family", "T10U2", "--count", "1", "--time-limit", "0.05", "--json"]);
+        assert!(out.status.success(), "{suite}: {}", stderr(&out));
+        let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+        assert_eq!(json["suite"], suite);
+        assert!(json["machine"]["cpu"].is_string());
+        let rows = json["rows"].as_array().unwrap();
+        assert_eq!(rows.len(), methods, "{suite}: {rows:?}");
+        // The shipped models are in the index; only the ablations may be missing.
+        for row in rows {
+            let method = row["method"].as_str().unwrap();
+            match row.get("failed") {
+                Some(reason) => assert!(method.starts_with("w/o") && reason.as_str().unwrap().contains("model index"), "{suite}: {row}"),
+                None => assert!(row["atcr"]["mean"].as_f64().unwrap() >= 0.0, "{suite}: {row}"),
+            }
+        }
+    }
+    let out = c2t(&["bench", "--suite", "tables"]);
+    assert!(stderr(&out).contains("unknown suite \"tables\""), "{}", stderr(&out));
+    let out = c2t(&["bench", "--family", "T10U2", "--solver", "model:nope.c2t,then-search=0"]);
+    assert!(!out.status.success());
+}
+
 #[test]
 fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
     let dir = scratch("search");
