@@ -693,7 +693,6 @@ fn run_train(args: TrainArgs) -> Outcome {
     Ok(())
 }
 
-/// A `--solver` of `c2t bench`: its label, the solver, and a time limit for the search.
 /// A method of `c2t bench`, parsed from its `--solver` spec.
 struct BenchMethod {
     label: String,
