@@ -84,7 +84,9 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   const instance = join(scratch, 'T50U3-8.json');
   const plan = join(scratch, 'T50U3-8-model.json');
   writeFileSync(instance, cli(['generate', '--preset', 'T50U3', '--seed', '8']));
-  cli(['solve', instance, '--solver', 'model', '--model', 'models/cpu-short-c2t-ja/model.c2t', '--out', plan]);
+  // The model the page offers as C2T-JA, from the same index the page reads.
+  const model = JSON.parse(readFileSync(join(root, 'models', 'index.json'), 'utf8')).models.find((m) => m.id === 'c2t-ja').file;
+  cli(['solve', instance, '--solver', 'model', '--model', model, '--out', plan]);
   const report = JSON.parse(cli(['validate', instance, plan, '--json']));
   assert.ok(summary.includes(`ATCR ${report.metrics.atcr.toFixed(2)}%, ${report.metrics.tasks_done} of 50 tasks, ${report.metrics.rounds} rounds`), `page: ${summary}; CLI: ${JSON.stringify(report.metrics)}`);
 

@@ -18,8 +18,8 @@ wasm_bindgen_test_configure!(run_in_browser);
 /// Written by `c2t generate --preset T20U2 --seed 7` (crate/tests/fixtures.rs checks that
 /// the native build still writes exactly this).
 const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
-const C2T_JA: &[u8] = include_bytes!("../../models/cpu-short-c2t-ja/model.c2t");
-const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-short-am-joint/model.c2t");
+const C2T_JA: &[u8] = include_bytes!("../../models/cpu-imitation-c2t-ja/model.c2t");
+const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-imitation-am-joint/model.c2t");
 
 #[wasm_bindgen_test]
 fn the_generator_gives_the_native_instance_for_a_seed() {
