@@ -98,6 +98,10 @@ struct TrainArgs {
     /// Continue the run in `--out` from its last checkpoint.
     #[arg(long)]
     resume: bool,
+    /// Start a new run from this model's weights instead of fresh ones (the network must
+    /// be the config's); the optimizer starts afresh.
+    #[arg(long, conflicts_with = "resume")]
+    init: Option<PathBuf>,
 }
 
 #[derive(Args)]
@@ -684,7 +688,12 @@ fn run_train(args: TrainArgs) -> Outcome {
         let config = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
             .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
         write_atomic(&args.out.join("config.toml"), &config.to_toml())?;
-        let state = c2t::train::initial_state(&config, &device)?;
+        let start = match &args.init {
+            Some(path) => Some(std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?),
+            None => None,
+        };
+        let state = c2t::train::initial_state_from(&config, start.as_deref(), &device)
+            .map_err(|e| Failure(match &args.init { Some(path) => format!("{}: {e}", path.display()), None => e.to_string() }))?;
         (config, state)
     };
     let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };

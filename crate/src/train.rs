@@ -383,10 +383,29 @@ fn optimizer(config: &TrainConfig) -> ModuleOptimizer {
 
 /// The starting state: a fresh policy (seeded), the baseline a copy of it.
 pub fn initial_state(config: &TrainConfig, device: &Device) -> Result<TrainState, TrainError> {
+    initial_state_from(config, None, device)
+}
+
+/// The starting state of a run that begins from a trained model's weights (a model file's
+/// bytes) rather than fresh ones: the policy is the model, the baseline a copy of it, and
+/// the optimizer starts afresh. The model must be of the configured network.
+pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &Device) -> Result<TrainState, TrainError> {
     let policy_config = config.policy_config()?;
     device.seed(config.seed);
     let training = device.clone().autodiff();
-    let policy = policy_config.init(&training).map_err(TrainError::Config)?;
+    let policy = match model {
+        None => policy_config.init(&training).map_err(TrainError::Config)?,
+        Some(bytes) => {
+            let (header, network) = store::from_bytes(bytes, &training)?;
+            if header.config != policy_config {
+                return Err(TrainError::Config(format!(
+                    "the starting model is a different network than the config's: {:?} against {:?}",
+                    header.config, policy_config
+                )));
+            }
+            network
+        }
+    };
     let baseline = frozen_copy(&policy);
     let validation = validation_set(config)?;
     let chunk = config.batch_size;

@@ -169,3 +169,36 @@ fn the_paired_t_test_is_one_sided() {
     assert!(paired_t_test_greater(&base, &better) > 0.99);
     assert_eq!(paired_t_test_greater(&base, &base), 1.0);
 }
+
+/// A run can start from a trained model: its first baseline is that model, so the first
+/// epoch's baseline validation is the model's own; a model of another network is refused.
+#[test]
+fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
+    let dir = scratch("init");
+    let config = dir.join("config.toml");
+    std::fs::write(&config, CONFIG.replace("epochs = 4", "epochs = 1").replace("imitation_epochs = 1", "imitation_epochs = 0")).unwrap();
+    let first = dir.join("first");
+    assert!(train(&first, &config, false).wait().unwrap().success());
+    let second = dir.join("second");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", second.to_str().unwrap(), "--config", config.to_str().unwrap(), "--init", first.join("model.c2t").to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let line = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().next().unwrap()).unwrap()
+    };
+    let (a, b) = (line(&first), line(&second));
+    let trained = if a["baseline_updated"].as_bool().unwrap() { &a["validation_atcr"] } else { &a["baseline_validation_atcr"] };
+    assert_eq!(&b["baseline_validation_atcr"], trained, "the second run's first baseline is the first run's model");
+
+    let other = dir.join("other.toml");
+    std::fs::write(&other, CONFIG.replace("variant = \"c2t-ja\"", "variant = \"am-joint\"")).unwrap();
+    let out = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", dir.join("third").to_str().unwrap(), "--config", other.to_str().unwrap(), "--init", first.join("model.c2t").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("different network"), "{}", String::from_utf8_lossy(&out.stderr));
+}
