@@ -67,7 +67,7 @@ function checked(candidate) {
   try {
     return core.checkInstance(candidate);
   } catch (error) {
-    say(errorText(error), 'error');
+    say(`That edit was refused, and the instance is unchanged: ${errorText(error).replace(/^instance: /, '')}`, 'error');
     return null;
   }
 }
