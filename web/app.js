@@ -448,8 +448,11 @@ function play() {
   if (screen.t >= rounds()) screen.t = 0;
   screen.playing = true;
   let last = performance.now();
-  const frame = (now) => {
+  // The clock is read here rather than taken from requestAnimationFrame's timestamp, which
+  // may precede the moment play was pressed.
+  const frame = () => {
     if (!screen.playing) return;
+    const now = performance.now();
     const speed = Number($('speed').value);
     screen.t = Math.min(rounds(), screen.t + ((now - last) / 1000) * speed);
     last = now;

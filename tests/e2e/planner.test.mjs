@@ -97,7 +97,10 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   await page.selectOption('#speed', '8');
   await page.click('#play');
   const rounds = report.metrics.rounds;
-  await page.waitForFunction((r) => document.getElementById('round-label').textContent === `Round ${r} of ${r}`, rounds, { timeout: 60000 });
+  await page.waitForFunction((r) => document.getElementById('round-label').textContent === `Round ${r} of ${r}`, rounds, { timeout: 60000, polling: 200 }).catch(async (error) => {
+    const state = await page.evaluate(() => [document.getElementById('round-label').textContent, document.getElementById('play').textContent, document.visibilityState]);
+    throw new Error(`the animation did not reach round ${rounds}: ${JSON.stringify(state)} (${error.message})`);
+  });
   assert.equal(await page.locator('#range-bars .range-bar').count(), 3);
   await page.screenshot({ path: join(artifacts, 'planner-model-end.png') });
   await page.keyboard.press('ArrowLeft');
