@@ -70,6 +70,18 @@ impl Solution {
         }
     }
 
+    /// The nodes either side of the gap before position `slot` of `route`, where an
+    /// insertion at `slot` goes (the base past either end).
+    fn gap(&self, route: usize, slot: usize) -> (usize, usize) {
+        let nodes = &self.routes[route];
+        (if slot == 0 { BASE } else { nodes[slot - 1] }, nodes.get(slot).copied().unwrap_or(BASE))
+    }
+
+    /// The nodes either side of the task at `position` of `route`.
+    fn around(&self, route: usize, position: usize) -> (usize, usize) {
+        (self.gap(route, position).0, self.routes[route].get(position + 1).copied().unwrap_or(BASE))
+    }
+
     fn round(&self, task: usize) -> Option<usize> {
         self.place[task].map(|(_, p)| p + 1)
     }
@@ -96,9 +108,8 @@ impl Solution {
     /// visited dependents. Returns the added distance.
     fn insertion_cost(&self, instance: &Instance, task: usize, route: usize, position: usize) -> Option<f64> {
         let nodes = &self.routes[route];
-        let before = if position == 0 { BASE } else { nodes[position - 1] };
-        let after = nodes.get(position).copied().unwrap_or(BASE);
-        let added = instance.distance(before, task) + instance.distance(task, after) - instance.distance(before, after);
+        let (before, after) = self.gap(route, position);
+        let added = detour(instance, before, task, after);
         if self.lengths[route] + added > instance.uavs()[route].range + RANGE_TOLERANCE {
             return None;
         }
@@ -296,9 +307,7 @@ impl Solution {
                     continue;
                 }
                 let delta = |route: usize, position: usize, old: usize, new: usize| {
-                    let nodes = &self.routes[route];
-                    let before = if position == 0 { BASE } else { nodes[position - 1] };
-                    let after = nodes.get(position + 1).copied().unwrap_or(BASE);
+                    let (before, after) = self.around(route, position);
                     instance.distance(before, new) + instance.distance(new, after) - instance.distance(before, old) - instance.distance(old, after)
                 };
                 if delta(ra, pa, a, b) + delta(rb, pb, b, a) >= -1e-12 {
@@ -332,20 +341,16 @@ impl Solution {
     fn relocate(&mut self, instance: &Instance, neighbours: &[Vec<usize>]) -> bool {
         for task in self.visited() {
             let (from, position) = self.place[task].expect("visited");
-            let nodes = &self.routes[from];
-            let before = if position == 0 { BASE } else { nodes[position - 1] };
-            let after = nodes.get(position + 1).copied().unwrap_or(BASE);
-            let saving = instance.distance(before, task) + instance.distance(task, after) - instance.distance(before, after);
+            let (before, after) = self.around(from, position);
+            let saving = detour(instance, before, task, after);
             for &near in &neighbours[task] {
                 let Some((to, near_position)) = self.place[near] else { continue };
                 if to == from {
                     continue;
                 }
                 for slot in [near_position, near_position + 1] {
-                    let target = &self.routes[to];
-                    let a = if slot == 0 { BASE } else { target[slot - 1] };
-                    let b = target.get(slot).copied().unwrap_or(BASE);
-                    let cost = instance.distance(a, task) + instance.distance(task, b) - instance.distance(a, b);
+                    let (a, b) = self.gap(to, slot);
+                    let cost = detour(instance, a, task, b);
                     if cost >= saving - 1e-12 || self.lengths[to] + cost > instance.uavs()[to].range + RANGE_TOLERANCE {
                         continue;
                     }
@@ -377,6 +382,11 @@ fn nearest_tasks(instance: &Instance, count: usize) -> Vec<Vec<usize>> {
             others
         })
         .collect()
+}
+
+/// The distance added by visiting `task` between `before` and `after`.
+fn detour(instance: &Instance, before: usize, task: usize, after: usize) -> f64 {
+    instance.distance(before, task) + instance.distance(task, after) - instance.distance(before, after)
 }
 
 /// The closed route's length, summed leg by leg in route order as the validator sums it.
@@ -413,11 +423,8 @@ fn destroy(instance: &Instance, solution: &Solution, options: &SearchOptions, rn
                 .iter()
                 .map(|&t| {
                     let (r, p) = solution.place[t].expect("visited");
-                    let route = &solution.routes[r];
-                    let before = if p == 0 { BASE } else { route[p - 1] };
-                    let after = route.get(p + 1).copied().unwrap_or(BASE);
-                    let detour = instance.distance(before, t) + instance.distance(t, after) - instance.distance(before, after);
-                    (detour * rng.uniform(0.8, 1.2), t)
+                    let (before, after) = solution.around(r, p);
+                    (detour(instance, before, t, after) * rng.uniform(0.8, 1.2), t)
                 })
                 .collect();
             scored.sort_by(|a, b| b.0.total_cmp(&a.0));
