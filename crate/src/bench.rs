@@ -116,10 +116,7 @@ impl Suite {
                     with_model("am-joint", "AM-joint", ""),
                     with_model("c2t-ja", "C2T-JA", ""),
                     with_model("c2t-ja", "C2T-JA best of 16 ×8", ",samples=16,symmetries"),
-                    match model("c2t-ja") {
-                        Some(m) => plain(format!("C2T-JA + search {time} s=model:{},then-search={time}", m.file)),
-                        None => SuiteMethod { spec: "C2T-JA + search".into(), missing: Some("no c2t-ja model in the model index".into()) },
-                    },
+                    with_model("c2t-ja", &format!("C2T-JA + search {time} s"), &format!(",then-search={time}")),
                 ];
                 if self == Suite::Structures {
                     methods.push(with_model("no-cga", "w/o CGA", ""));
