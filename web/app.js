@@ -470,11 +470,7 @@ function drawMap() {
   const instance = screen.preview ?? work.instance;
   const entry = shownPlan();
   const compare = work.plans[work.compare] && work.compare !== work.shown ? work.plans[work.compare] : null;
-  const inspection = entry?.result.inspection;
-  let highlights = null;
-  if (inspection && screen.selected != null && !editing()) {
-    highlights = renderNode($('node-view'), inspection, layerIndex(inspection), screen.selected);
-  } else if ($('node-view')) $('node-view').innerHTML = inspection ? '<p class="note">Click a task to see what the encoder does there.</p>' : '';
+  const highlights = renderNodeView(entry?.result.inspection);
   mapView.draw({
     instance,
     line: screen.preview ? null : lineOf(entry),
@@ -485,6 +481,25 @@ function drawMap() {
     highlights,
     link: screen.drag?.kind === 'link' ? { from: screen.drag.from, to: screen.drag.to } : null,
   });
+}
+
+// What the views below the map last showed, so that the animation, which redraws the map
+// every frame, rebuilds them only when what they show changes.
+const shownViews = { node: null, highlights: null, round: null };
+
+// The selected task's encoder view; returns its highlights for the map.
+function renderNodeView(inspection) {
+  const active = inspection && screen.selected != null && !editing();
+  const layer = inspection ? layerIndex(inspection) : -1;
+  const key = [inspection, layer, active ? screen.selected : null];
+  if (shownViews.node && key.every((k, i) => k === shownViews.node[i])) return shownViews.highlights;
+  shownViews.node = key;
+  if (active) shownViews.highlights = renderNode($('node-view'), inspection, layer, screen.selected);
+  else {
+    shownViews.highlights = null;
+    $('node-view').innerHTML = inspection ? '<p class="note">Click a task to see what the encoder does there.</p>' : '';
+  }
+  return shownViews.highlights;
 }
 
 function layerIndex(inspection) {
@@ -519,12 +534,15 @@ function renderRoundView() {
   const inspection = entry?.result.inspection;
   const container = $('round-view');
   if (!inspection) return;
+  const round = Math.max(1, Math.min(inspection.rounds.length, Math.floor(screen.t + 1e-9) || 1));
+  const key = [entry.result, round, screen.pick];
+  if (shownViews.round && key.every((k, i) => k === shownViews.round[i])) return;
+  shownViews.round = key;
   if (entry.result.source && entry.result.source.kind !== 'greedy') {
     const from = entry.result.source.kind === 'symmetry' ? `symmetry ${entry.result.source.k} of the square` : `sample ${entry.result.source.index + 1}${entry.result.source.k ? ` of symmetry ${entry.result.source.k}` : ''}`;
     container.innerHTML = `<p class="note">The kept plan came from ${from}; the attention shown is that of the plain greedy decoding, whose rounds differ from this plan's, so no per-round decision is shown.</p>`;
     return;
   }
-  const round = Math.max(1, Math.min(inspection.rounds.length, Math.floor(screen.t + 1e-9) || 1));
   renderRound(container, inspection, round, screen.pick);
   container.querySelectorAll('button[data-pick]').forEach((b) => b.addEventListener('click', () => {
     screen.pick = Number(b.dataset.pick);

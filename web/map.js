@@ -2,7 +2,7 @@
 // dependencies as arrows, each UAV's route up to the round on screen, the UAVs on their
 // legs, and the attention highlights. Canvas 2D rather than SVG because the animation
 // redraws everything every frame, with up to a few hundred tasks and their arrows.
-import { colour, positionAt } from './timeline.js';
+import { colour, positionAt, prerequisites } from './timeline.js';
 
 const PAD = 24;
 const TASK_RADIUS = 6;
@@ -55,8 +55,7 @@ export class MapView {
     const t = view.t ?? 0;
     const round = Math.floor(t);
     const done = view.line ? view.line.done[Math.min(round, view.line.rounds)] : new Map();
-    const prerequisites = Array.from({ length: instance.tasks.length + 1 }, () => []);
-    for (const [a, b] of instance.dependencies) prerequisites[b].push(a);
+    const needs = prerequisites(instance);
 
     c.strokeStyle = '#9a9a9a';
     c.fillStyle = '#9a9a9a';
@@ -83,7 +82,7 @@ export class MapView {
       const id = k + 1;
       const [x, y] = this.toCanvas(task.pos);
       const by = done.get(id);
-      const unlocked = prerequisites[id].every((p) => done.has(p));
+      const unlocked = needs[id].every((p) => done.has(p));
       c.beginPath();
       c.arc(x, y, TASK_RADIUS, 0, 2 * Math.PI);
       c.fillStyle = by !== undefined ? colour(by) : unlocked ? '#fff' : '#e2e2e2';
