@@ -95,7 +95,9 @@ struct TrainArgs {
     /// The run folder: checkpoint, metrics, curves and the trained model go here.
     #[arg(long)]
     out: PathBuf,
-    /// Continue the run in `--out` from its last checkpoint.
+    /// Continue the run in `--out` from its last checkpoint. With `--config`, the config
+    /// must be the saved one, except that it may raise `epochs` and `imitation_epochs`
+    /// (for epochs still ahead) to extend the run.
     #[arg(long)]
     resume: bool,
     /// Start a new run from this model's weights instead of fresh ones (the network must
@@ -674,12 +676,17 @@ fn run_train(args: TrainArgs) -> Outcome {
         if let Some(path) = &args.config {
             let given = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
                 .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+            given.check_extends(&saved, state.epoch).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
             if given != saved {
-                return Err(Failure(format!("{}: differs from the configuration saved in the checkpoint", path.display())));
+                eprintln!("extending {} to {} epochs ({} of imitation)", args.out.display(), given.epochs, given.imitation_epochs);
+                write_atomic(&args.out.join("config.toml"), &given.to_toml())?;
             }
+            eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
+            (given, state)
+        } else {
+            eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
+            (saved, state)
         }
-        eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
-        (saved, state)
     } else {
         if checkpoint.exists() {
             return Err(Failure(format!("{} already holds a run: pass --resume to continue it", args.out.display())));

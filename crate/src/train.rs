@@ -180,6 +180,34 @@ impl TrainConfig {
         Ok(config)
     }
 
+    /// Checks that `self` may continue a run saved under `saved` after `completed` epochs:
+    /// a run can be extended (more epochs, or more imitation epochs still ahead of it) but
+    /// nothing else may change, because every completed epoch must keep the meaning it was
+    /// trained with. Returns what differs otherwise.
+    pub fn check_extends(&self, saved: &TrainConfig, completed: usize) -> Result<(), TrainError> {
+        let mut same = self.clone();
+        same.epochs = saved.epochs;
+        same.imitation_epochs = saved.imitation_epochs;
+        if same != *saved {
+            return Err(TrainError::Config(
+                "differs from the configuration saved in the checkpoint in more than epochs and imitation_epochs".into(),
+            ));
+        }
+        if self.epochs < completed {
+            return Err(TrainError::Config(format!("epochs ({}) is below the {completed} epochs the run has completed", self.epochs)));
+        }
+        // The phase of every completed epoch must stay what it was.
+        let phase_changes = |config: &TrainConfig| config.imitation_epochs.min(completed);
+        if phase_changes(self) != phase_changes(saved) {
+            return Err(TrainError::Config(format!(
+                "imitation_epochs {} would change the phase of epochs the run has completed (it ran {} imitation epochs of {completed})",
+                self.imitation_epochs,
+                phase_changes(saved)
+            )));
+        }
+        Ok(())
+    }
+
     /// Writes the configuration as TOML.
     pub fn to_toml(&self) -> String {
         toml::to_string(self).expect("a training config always serializes")

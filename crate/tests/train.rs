@@ -202,3 +202,41 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("different network"), "{}", String::from_utf8_lossy(&out.stderr));
 }
+
+/// A finished run can be extended with more epochs (and more imitation epochs still ahead
+/// of it), and the extended run is the run that was configured that long from the start;
+/// a config that would change anything else, or the phase of a completed epoch, is refused.
+#[test]
+fn an_extended_run_matches_one_configured_longer_from_the_start() {
+    let dir = scratch("extend");
+    let short = dir.join("short.toml");
+    std::fs::write(&short, CONFIG.replace("epochs = 4", "epochs = 1")).unwrap();
+    let long = dir.join("long.toml");
+    std::fs::write(&long, CONFIG.replace("epochs = 4", "epochs = 3").replace("imitation_epochs = 1", "imitation_epochs = 2")).unwrap();
+
+    let whole = dir.join("whole");
+    assert!(train(&whole, &long, false).wait().unwrap().success());
+    let extended = dir.join("extended");
+    assert!(train(&extended, &short, false).wait().unwrap().success());
+    assert!(train(&extended, &long, true).wait().unwrap().success());
+    assert_eq!(outcome(&whole), outcome(&extended));
+    let saved = TrainConfig::from_toml(&std::fs::read_to_string(extended.join("config.toml")).unwrap()).unwrap();
+    assert_eq!(saved, TrainConfig::from_toml(&std::fs::read_to_string(&long).unwrap()).unwrap());
+
+    let refused = |text: String| {
+        let path = dir.join("refused.toml");
+        std::fs::write(&path, text).unwrap();
+        let out = Command::new(env!("CARGO_BIN_EXE_c2t"))
+            .args(["train", "--out", extended.to_str().unwrap(), "--config", path.to_str().unwrap(), "--resume"])
+            .output()
+            .unwrap();
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let phase = refused(CONFIG.replace("epochs = 4", "epochs = 5").replace("imitation_epochs = 1", "imitation_epochs = 4"));
+    assert!(phase.contains("would change the phase of epochs the run has completed"), "{phase}");
+    let other = refused(CONFIG.replace("epochs = 4", "epochs = 5").replace("seed = 3", "seed = 4"));
+    assert!(other.contains("in more than epochs and imitation_epochs"), "{other}");
+    let shorter = refused(CONFIG.replace("epochs = 4", "epochs = 2").replace("imitation_epochs = 1", "imitation_epochs = 2"));
+    assert!(shorter.contains("below the 3 epochs the run has completed"), "{shorter}");
+}
