@@ -67,7 +67,10 @@ impl ProspectiveHistoryAttention {
 ///
 /// The maximum's position is found on a detached copy and the embeddings are then
 /// gathered there, so that the gradient is the max-pool's own while autodiff keeps only a
-/// `[batch, uavs, d_model]` tensor instead of the `[batch, uavs, nodes, d_model]` one.
+/// `[batch, uavs, d_model]` tensor instead of the `[batch, uavs, d_model, nodes]` one.
+/// The search runs over the last, contiguous axis, and infeasible nodes are pushed down by
+/// a broadcast penalty rather than a repeated mask: this was the decoder's hottest spot
+/// (a strided arg-max over a repeated and masked copy of the embeddings).
 ///
 /// # Shapes
 /// - nodes: `[batch, nodes, d_model]`
@@ -85,13 +88,11 @@ fn masked_max_pool(nodes: Tensor<3>, feasible: Tensor<3, Bool>) -> Tensor<3> {
     .repeat_dim(0, batch)
     .repeat_dim(1, uavs);
     let tasks = feasible.bool_and(not_base);
-    let candidates = nodes
-        .clone()
-        .detach()
-        .reshape([batch, 1, n, d])
-        .repeat_dim(1, uavs)
-        .mask_fill(tasks.clone().bool_not().reshape([batch, uavs, n, 1]).repeat_dim(3, d), MASKED);
-    let at = candidates.argmax(2).reshape([batch, uavs, d]);
+    // Adding MASKED puts every infeasible node far below every feasible one, whose value
+    // is left unchanged (it gets exactly zero added).
+    let penalty = Tensor::<3>::zeros([batch, uavs, n], &device).mask_fill(tasks.clone().bool_not(), MASKED);
+    let candidates = nodes.clone().detach().swap_dims(1, 2).reshape([batch, 1, d, n]).add(penalty.reshape([batch, uavs, 1, n]));
+    let at = candidates.argmax(3).reshape([batch, uavs, d]);
     let gathered = nodes.gather(1, at);
     let any = tasks.any_dim(2).float();
     gathered.mul(any)
@@ -203,5 +204,40 @@ impl Decoder {
         let uavs = self.cross_attention.attend(uavs, &encoded.cross, Some(encoded.padding.clone())).context;
         let scores = uavs.matmul(encoded.nodes.clone().swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
         RoundOutputs { logits: scores.tanh().mul_scalar(self.tanh_clip), history_attention }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The pooled embedding of each UAV is, feature by feature, the maximum over its
+    /// feasible tasks (never the base), or zero when it has none.
+    #[test]
+    fn masked_max_pool_is_the_featurewise_maximum_over_feasible_tasks() {
+        let device = Device::flex();
+        let (batch, uavs, n, d) = (2, 3, 7, 5);
+        let values: Vec<f32> = (0..batch * n * d).map(|i| ((i * 37 % 23) as f32 - 11.0) * 0.7).collect();
+        let feasible: Vec<bool> = (0..batch * uavs * n).map(|i| (i * 5 % 7) < 3).collect();
+        // The last UAV of the first instance may take only the base: it pools to zeros.
+        let mut feasible = feasible;
+        for j in 0..n {
+            feasible[(uavs - 1) * n + j] = j == 0;
+        }
+        let nodes = Tensor::<3>::from_data(TensorData::new(values.clone(), [batch, n, d]), &device);
+        let mask = Tensor::<3, Bool>::from_data(TensorData::new(feasible.clone(), [batch, uavs, n]), &device);
+        let pooled: Vec<f32> = masked_max_pool(nodes, mask).into_data().to_vec().unwrap();
+        for b in 0..batch {
+            for u in 0..uavs {
+                for k in 0..d {
+                    let expected = (1..n)
+                        .filter(|&j| feasible[(b * uavs + u) * n + j])
+                        .map(|j| values[(b * n + j) * d + k])
+                        .fold(None, |best: Option<f32>, v| Some(best.map_or(v, |m| m.max(v))))
+                        .unwrap_or(0.0);
+                    assert_eq!(pooled[(b * uavs + u) * d + k], expected, "instance {b}, UAV {u}, feature {k}");
+                }
+            }
+        }
     }
 }
