@@ -94,6 +94,19 @@ pub struct TrainConfig {
     /// Search iterations per teacher plan in the imitation epochs. Default 200.
     #[serde(default = "default_teacher_iterations")]
     pub teacher_iterations: usize,
+    /// Data-parallel workers. Each takes an equal share of every batch on a thread of its
+    /// own, with its own copy of the policy; their gradients are summed in worker order
+    /// (the all-reduce of distributed data-parallel training) before one optimizer step.
+    /// As in DDP without synchronized BatchNorm, each worker normalizes with its own
+    /// share's statistics and the running statistics kept are the first worker's. The
+    /// results depend on the number of workers, so it is part of the config. Default 1:
+    /// the paper's single-device step.
+    #[serde(default = "default_workers")]
+    pub workers: usize,
+}
+
+fn default_workers() -> usize {
+    1
 }
 
 fn default_teacher_iterations() -> usize {
@@ -145,6 +158,8 @@ pub enum TrainError {
     Store(#[from] StoreError),
     #[error("checkpoint: {0}")]
     Checkpoint(String),
+    #[error("training: {0}")]
+    Worker(String),
 }
 
 impl TrainConfig {
@@ -162,6 +177,7 @@ impl TrainConfig {
             ("instances_per_epoch", config.instances_per_epoch),
             ("batch_size", config.batch_size),
             ("validation_instances", config.validation_instances),
+            ("workers", config.workers),
         ];
         for (name, value) in positive {
             if value == 0 {
@@ -170,6 +186,9 @@ impl TrainConfig {
         }
         if config.imitation_epochs > config.epochs {
             return Err(TrainError::Config(format!("imitation_epochs ({}) counts within epochs ({})", config.imitation_epochs, config.epochs)));
+        }
+        if config.workers > config.batch_size {
+            return Err(TrainError::Config(format!("workers ({}) must not exceed batch_size ({})", config.workers, config.batch_size)));
         }
         if config.imitation_epochs > 0 && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
@@ -483,22 +502,9 @@ pub fn train(
         let imitation = epoch <= config.imitation_epochs;
         for batch in 0..batches {
             let instances = training_batch(config, epoch, batch)?;
-            let refs: Vec<&Instance> = instances.iter().collect();
             let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);
-            let (loss, r, rb) = if imitation {
-                imitation_loss(config, &state.policy, &policy_config, &instances, batch_seed, &training)?
-            } else {
-                training.seed(batch_seed);
-                let sampled = decode(&state.policy, &policy_config, &refs, EnvOptions::default(), Selection::Sample, false, &training)?;
-                let greedy = decode(&state.baseline, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &inference)?;
-                let r = completion_rates(&instances, sampled.rollouts.iter().map(|x| x.reward));
-                let rb = completion_rates(&instances, greedy.rollouts.iter().map(|x| x.reward));
-                let advantage: Vec<f32> = r.iter().zip(&rb).map(|(a, b)| (a - b) as f32).collect();
-                let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [instances.len()]), &training);
-                (advantage.mul(sampled.log_probs).neg().mean(), r, rb)
-            };
-            let loss_value: f32 = loss.clone().detach().into_scalar();
-            let grads = GradientsParams::from_grads(loss.backward(), &state.policy);
+            let step = BatchStep { config, policy_config: &policy_config, baseline: &state.baseline, imitation, batch_seed, training: &training, inference: &inference };
+            let (loss_value, grads, r, rb) = step.run(&state.policy, &instances)?;
             let mut norm = GradNorm { grads: &grads, sum: 0.0 };
             state.policy.visit(&mut norm);
             let norm = norm.sum.sqrt();
@@ -506,7 +512,7 @@ pub fn train(
             let n = instances.len();
             sampled_sum += r.iter().sum::<f64>();
             baseline_sum += rb.iter().sum::<f64>();
-            loss_sum += loss_value as f64 * n as f64;
+            loss_sum += loss_value * n as f64;
             norm_sum += norm * n as f64;
             count += n;
             observer.batch_done(BatchProgress {
@@ -515,7 +521,7 @@ pub fn train(
                 batches,
                 instances: count,
                 train_atcr: 100.0 * r.iter().sum::<f64>() / n as f64,
-                loss: loss_value as f64,
+                loss: loss_value,
                 imitation,
                 seconds: observer.now() - started,
             });
@@ -551,6 +557,110 @@ pub fn train(
     Ok(state)
 }
 
+/// One optimizer step's worth of work on a batch: the loss, its gradients and the
+/// completion rates, computed by `config.workers` data-parallel workers.
+struct BatchStep<'a> {
+    config: &'a TrainConfig,
+    policy_config: &'a PolicyConfig,
+    baseline: &'a PolicyNetwork,
+    imitation: bool,
+    batch_seed: u64,
+    training: &'a Device,
+    inference: &'a Device,
+}
+
+/// A worker's result: its share of the batch loss (a value), its gradients and the rates
+/// of its instances.
+type ShareResult = (f64, GradientsParams, Vec<f64>, Vec<f64>);
+
+impl BatchStep<'_> {
+    /// Splits the batch into contiguous shares, one per worker. The first share runs on
+    /// this thread with the policy itself (so its BatchNorm running statistics are the
+    /// ones kept, updated from one thread as burn expects); the others run on threads of
+    /// their own, each with a fresh copy of the policy (`valid().train()`: the same
+    /// weights and parameter ids, an autodiff graph and running statistics of its own).
+    /// The gradients are then summed in share order, so the step is deterministic.
+    fn run(&self, policy: &PolicyNetwork, instances: &[Instance]) -> Result<(f64, GradientsParams, Vec<f64>, Vec<f64>), TrainError> {
+        let share = instances.len().div_ceil(self.config.workers.max(1));
+        let shares: Vec<(usize, &[Instance])> = instances.chunks(share).enumerate().map(|(i, c)| (i * share, c)).collect();
+        if shares.len() == 1 {
+            return self.share(policy, instances, 0, instances.len());
+        }
+        let copies: Vec<PolicyNetwork> = shares[1..].iter().map(|_| policy.valid().train()).collect();
+        let results: Vec<Result<ShareResult, TrainError>> = std::thread::scope(|scope| {
+            let handles: Vec<_> = shares[1..]
+                .iter()
+                .zip(&copies)
+                .map(|(&(offset, part), copy)| scope.spawn(move || self.share(copy, part, offset, instances.len())))
+                .collect();
+            let mut results = vec![self.share(policy, shares[0].1, 0, instances.len())];
+            for handle in handles {
+                results.push(handle.join().unwrap_or_else(|_| Err(TrainError::Worker("a data-parallel worker panicked".into()))));
+            }
+            results
+        });
+        let mut loss = 0.0;
+        let (mut rates, mut baseline_rates) = (Vec::new(), Vec::new());
+        let mut parts = Vec::with_capacity(results.len());
+        for result in results {
+            let (value, grads, r, rb) = result?;
+            loss += value;
+            rates.extend(r);
+            baseline_rates.extend(rb);
+            parts.push(grads);
+        }
+        let mut sum = GradSum { parts, sum: GradientsParams::new() };
+        policy.visit(&mut sum);
+        Ok((loss, sum.sum, rates, baseline_rates))
+    }
+
+    /// One worker's share: `instances` are the batch's from index `offset` on, and the
+    /// loss is scaled by their share of the whole batch (`batch_len`), so that the shares'
+    /// gradients sum to the gradient of the batch mean.
+    fn share(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize, batch_len: usize) -> Result<ShareResult, TrainError> {
+        let (loss, r, rb) = if self.imitation {
+            imitation_loss(self.config, policy, self.policy_config, instances, offset, self.batch_seed, self.training)?
+        } else {
+            let refs: Vec<&Instance> = instances.iter().collect();
+            let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
+            let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
+            let greedy = decode(self.baseline, self.policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, self.inference)?;
+            let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
+            let rb = completion_rates(instances, greedy.rollouts.iter().map(|x| x.reward));
+            let advantage: Vec<f32> = r.iter().zip(&rb).map(|(a, b)| (a - b) as f32).collect();
+            let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [instances.len()]), self.training);
+            (advantage.mul(sampled.log_probs).neg().mean(), r, rb)
+        };
+        let loss = loss.mul_scalar(instances.len() as f64 / batch_len as f64);
+        let value: f32 = loss.clone().detach().into_scalar();
+        let grads = GradientsParams::from_grads(loss.backward(), policy);
+        Ok((value as f64, grads, r, rb))
+    }
+}
+
+/// Sums the workers' gradients parameter by parameter, in worker order.
+struct GradSum {
+    parts: Vec<GradientsParams>,
+    sum: GradientsParams,
+}
+
+impl ModuleVisitor for GradSum {
+    fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+        let mut total: Option<Tensor<D>> = None;
+        for part in &mut self.parts {
+            if let Some(grad) = part.remove::<D>(param.id) {
+                total = Some(match total {
+                    Some(t) => t.add(grad),
+                    None => grad,
+                });
+            }
+        }
+        if let Some(total) = total {
+            self.sum.register(param.id, total);
+        }
+    }
+}
+
 /// The imitation loss of a batch: the mean negative log-probability of the teacher's
 /// plans (the search from the greedy plan, seeded per batch). Also returns the teacher's
 /// and the greedy plans' completion rates.
@@ -559,6 +669,7 @@ fn imitation_loss(
     policy: &PolicyNetwork,
     policy_config: &PolicyConfig,
     instances: &[Instance],
+    offset: usize,
     batch_seed: u64,
     training: &Device,
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
@@ -567,7 +678,7 @@ fn imitation_loss(
     let mut greedy_rewards = Vec::with_capacity(instances.len());
     for (i, instance) in instances.iter().enumerate() {
         let start = crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from)?;
-        let search = SearchOptions { iterations: config.teacher_iterations, seed: derive_seed(batch_seed, i as u64), ..Default::default() };
+        let search = SearchOptions { iterations: config.teacher_iterations, seed: derive_seed(batch_seed, (offset + i) as u64), ..Default::default() };
         teachers.push(improve(instance, &start.plan, &search, &mut |_| true));
         greedy_rewards.push(start.reward);
     }
@@ -656,4 +767,88 @@ pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState
         history: header.history,
     };
     Ok((header.config, state))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const CONFIG: &str = r#"
+seed = 5
+batch_size = 6
+workers = 2
+teacher_iterations = 10
+
+[model]
+d_model = 16
+n_heads = 2
+d_ff = 32
+n_layers = 1
+
+[[data]]
+structure = "mixed"
+tasks = 10
+uavs = 2
+range = 1.8
+"#;
+
+    /// Collects every gradient as plain numbers, by parameter.
+    struct Collect<'a>(&'a GradientsParams, Vec<Vec<f32>>);
+
+    impl ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(grad) = self.0.get::<D>(param.id) {
+                self.1.push(grad.into_data().try_to_vec::<f32>().unwrap());
+            }
+        }
+    }
+
+    /// Two workers on their threads give exactly the loss, rates and gradients of the two
+    /// shares computed one after the other on this thread and summed in order, for both
+    /// phases; and a gradient reaches every parameter that a one-worker step reaches.
+    #[test]
+    fn data_parallel_workers_sum_their_shares_exactly() {
+        let config = TrainConfig::from_toml(CONFIG).unwrap();
+        let device = Device::flex();
+        let state = initial_state(&config, &device).unwrap();
+        let policy_config = config.policy_config().unwrap();
+        let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
+        let instances = training_batch(&config, 1, 0).unwrap();
+        for imitation in [true, false] {
+            let step = BatchStep {
+                config: &config,
+                policy_config: &policy_config,
+                baseline: &state.baseline,
+                imitation,
+                batch_seed: 77,
+                training: &training,
+                inference: &inference,
+            };
+            let (loss, grads, rates, baseline_rates) = step.run(&state.policy, &instances).unwrap();
+
+            let (first, second) = instances.split_at(3);
+            let a = step.share(&state.policy.valid().train(), first, 0, 6).unwrap();
+            let b = step.share(&state.policy.valid().train(), second, 3, 6).unwrap();
+            assert_eq!(loss, a.0 + b.0, "imitation {imitation}");
+            assert_eq!(rates, [a.2.clone(), b.2.clone()].concat());
+            assert_eq!(baseline_rates, [a.3.clone(), b.3.clone()].concat());
+            let mut sum = GradSum { parts: vec![a.1, b.1], sum: GradientsParams::new() };
+            state.policy.visit(&mut sum);
+            let mut expected = Collect(&sum.sum, Vec::new());
+            state.policy.visit(&mut expected);
+            let mut got = Collect(&grads, Vec::new());
+            state.policy.visit(&mut got);
+            assert_eq!(got.1, expected.1, "imitation {imitation}");
+
+            let single = TrainConfig { workers: 1, ..config.clone() };
+            let one = BatchStep { config: &single, ..step };
+            let (_, one_grads, _, _) = one.run(&state.policy.valid().train(), &instances).unwrap();
+            let mut reached = Collect(&one_grads, Vec::new());
+            state.policy.visit(&mut reached);
+            assert_eq!(reached.1.len(), got.1.len());
+            assert!(!got.1.is_empty());
+        }
+        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7")).unwrap_err().to_string().contains("must not exceed batch_size"));
+        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0")).unwrap_err().to_string().contains("workers must be at least 1"));
+    }
 }

@@ -256,8 +256,8 @@ fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
         let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
         let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
         let scored = teacher_log_probs(&network, &config, &refs, &traces, &device()).unwrap();
-        let a = greedy.log_probs.into_data().to_vec::<f32>().unwrap();
-        let b = scored.into_data().to_vec::<f32>().unwrap();
+        let a = greedy.log_probs.into_data().try_to_vec::<f32>().unwrap();
+        let b = scored.into_data().try_to_vec::<f32>().unwrap();
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() <= 1e-4 * x.abs().max(1.0), "{variant:?}: greedy {a:?}, as a teacher {b:?}");
         }

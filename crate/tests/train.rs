@@ -85,7 +85,8 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
 fn a_run_killed_mid_epoch_and_resumed_matches_an_uninterrupted_one() {
     let dir = scratch("kill");
     let config = dir.join("config.toml");
-    std::fs::write(&config, CONFIG).unwrap();
+    // Two data-parallel workers: their threads must not make the run depend on timing.
+    std::fs::write(&config, CONFIG.replace("teacher_iterations = 20", "teacher_iterations = 20\nworkers = 2")).unwrap();
 
     let whole = dir.join("whole");
     assert!(train(&whole, &config, false).wait().unwrap().success());

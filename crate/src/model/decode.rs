@@ -28,6 +28,7 @@ use crate::instance::{Instance, Task};
 use crate::mdp::{Env, EnvOptions, MdpError};
 use crate::plan::Trace;
 use crate::policy::Rollout;
+use crate::rng::Rng;
 use crate::validate::validate;
 
 /// How each pair of the joint action is picked from the masked distribution.
@@ -38,6 +39,11 @@ pub enum Selection {
     /// A pair drawn from the distribution (Gumbel-max on the device, seeded through the
     /// device's generator).
     Sample,
+    /// A pair drawn from the distribution with Gumbel noise from the core's portable
+    /// generator seeded here: the same draws on every backend and platform, and no
+    /// device-wide generator shared between threads (data-parallel training samples on
+    /// several threads at once).
+    SampleSeeded(u64),
 }
 
 /// Why decoding failed.
@@ -208,6 +214,10 @@ async fn decode_with(
     // Every round completes a task or sends a UAV home, so no episode outlasts this.
     let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
     let mut round = 0;
+    let mut noise = match picker {
+        Picker::Policy(Selection::SampleSeeded(seed)) => Some(Rng::seed_from(seed)),
+        _ => None,
+    };
 
     while !envs.iter().all(Env::is_done) {
         round += 1;
@@ -230,7 +240,7 @@ async fn decode_with(
             Picker::Teacher(teacher) => (Selection::Greedy, Some(teacher_choices(teacher, &envs, round, uavs, nodes))),
         };
         let forced_tensor = forced.as_ref().map(|f| Tensor::<2, Int>::from_data(TensorData::new(f.clone(), [batch, uavs]), device));
-        let picked = allocate(outputs.logits, feasible, selection, forced_tensor, inspect);
+        let picked = allocate(outputs.logits, feasible, selection, forced_tensor, &mut noise, inspect);
         log_probs = log_probs.add(picked.log_prob);
         // One read per round: the chosen pairs (exact as floats, being below 2^24), and
         // what is inspected of the first instance. A teacher's pairs are known already.
@@ -291,7 +301,15 @@ struct Picked {
 /// # Shapes
 /// - logits, feasible: `[batch, uavs, nodes]`
 /// - forced (a teacher's picks): `[batch, uavs]`, `-1` where nothing is picked
-fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, forced: Option<Tensor<2, Int>>, inspect: bool) -> Picked {
+/// - noise: the generator of [`Selection::SampleSeeded`], if that is the selection
+fn allocate(
+    logits: Tensor<3>,
+    feasible: Tensor<3, Bool>,
+    selection: Selection,
+    forced: Option<Tensor<2, Int>>,
+    noise: &mut Option<Rng>,
+    inspect: bool,
+) -> Picked {
     let [batch, uavs, nodes] = logits.dims();
     let device = logits.device();
     let flat_logits = logits.reshape([batch, uavs * nodes]);
@@ -315,6 +333,13 @@ fn allocate(logits: Tensor<3>, feasible: Tensor<3, Bool>, selection: Selection, 
                 Selection::Sample => {
                     let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
                     masked.detach().add(uniform.log().neg().log().neg()).argmax(1)
+                }
+                Selection::SampleSeeded(_) => {
+                    let rng = noise.get_or_insert_with(|| Rng::seed_from(0));
+                    let gumbel: Vec<f32> =
+                        (0..batch * uavs * nodes).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect();
+                    let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
+                    masked.detach().add(gumbel).argmax(1)
                 }
             },
         };

@@ -226,7 +226,7 @@ mod tests {
         }
         let nodes = Tensor::<3>::from_data(TensorData::new(values.clone(), [batch, n, d]), &device);
         let mask = Tensor::<3, Bool>::from_data(TensorData::new(feasible.clone(), [batch, uavs, n]), &device);
-        let pooled: Vec<f32> = masked_max_pool(nodes, mask).into_data().to_vec().unwrap();
+        let pooled: Vec<f32> = masked_max_pool(nodes, mask).into_data().try_to_vec::<f32>().unwrap();
         for b in 0..batch {
             for u in 0..uavs {
                 for k in 0..d {
