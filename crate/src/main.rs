@@ -10,6 +10,7 @@ use clap::{Args, Parser, Subcommand};
 
 use c2t::generator::DependencyStats;
 use c2t::rng::derive_seed;
+use c2t::model::backend::DeviceChoice;
 use c2t::model::decode::InferenceOptions;
 use c2t::{
     generate, solve_with_stop, validate, EnvOptions, GeneratorConfig, Instance, LoadedModel, Plan, Preset, Solver, SolverName,
@@ -19,8 +20,21 @@ use c2t::{
 #[derive(Parser)]
 #[command(name = "c2t", version, about = "Precedence-aware multi-UAV task allocation (C2T-JA)")]
 struct Cli {
+    /// Where the policy network computes: cpu (burn's flex backend) or gpu (wgpu's default
+    /// adapter; needs a build with `--features wgpu`).
+    #[arg(long, global = true, default_value = "cpu")]
+    device: String,
     #[command(subcommand)]
     command: Command,
+}
+
+/// The device `--device` names, set once in `main`.
+static DEVICE: std::sync::OnceLock<DeviceChoice> = std::sync::OnceLock::new();
+
+/// Opens the device `--device` names.
+fn compute_device() -> Result<burn::prelude::Device, Failure> {
+    let choice = DEVICE.get().copied().unwrap_or(DeviceChoice::Cpu);
+    choice.open().map_err(|e| Failure(format!("--device {}: {e}", choice.name())))
 }
 
 #[derive(Subcommand)]
@@ -215,7 +229,14 @@ type Outcome = Result<(), Failure>;
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
-    let result = match cli.command {
+    let result = match DeviceChoice::parse(&cli.device) {
+        Ok(choice) => {
+            DEVICE.get_or_init(|| choice);
+            Ok(())
+        }
+        Err(e) => Err(Failure(format!("--device: {e}"))),
+    };
+    let result = result.and_then(|()| match cli.command {
         Command::Generate(args) => run_generate(args),
         Command::Presets => run_presets(),
         Command::Solve(args) => run_solve(args),
@@ -224,7 +245,7 @@ fn main() -> ExitCode {
         Command::Train(args) => run_train(args),
         Command::Bench(args) => run_bench(args),
         Command::Serve(args) => run_serve(args),
-    };
+    });
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(Failure(message)) => {
@@ -340,10 +361,10 @@ fn stopwatch(limit: Option<f64>, verbose: bool) -> impl FnMut(c2t::search::Searc
     }
 }
 
-/// Loads a model file onto the CPU backend.
+/// Loads a model file onto the `--device`.
 fn load_model(path: &Path) -> Result<LoadedModel, Failure> {
     let bytes = std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
-    let device = burn::prelude::Device::flex();
+    let device = compute_device()?;
     let (header, network) =
         c2t::model::store::from_bytes(&bytes, &device).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
     Ok(LoadedModel { header, network, device })
@@ -668,7 +689,7 @@ impl c2t::train::TrainObserver for RunFolder {
 
 fn run_train(args: TrainArgs) -> Outcome {
     std::fs::create_dir_all(&args.out).map_err(|e| Failure(format!("{}: {e}", args.out.display())))?;
-    let device = burn::prelude::Device::flex();
+    let device = compute_device()?;
     let checkpoint = args.out.join("checkpoint.c2tckpt");
     let (config, state) = if args.resume {
         let bytes = std::fs::read(&checkpoint).map_err(|e| Failure(format!("{}: {e}", checkpoint.display())))?;
@@ -796,7 +817,7 @@ fn machine() -> serde_json::Value {
         .and_then(|info| info.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
         .unwrap_or_else(|| "unknown".into());
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    serde_json::json!({ "cpu": cpu, "threads": threads, "os": std::env::consts::OS, "arch": std::env::consts::ARCH, "backend": "flex (CPU, one thread)" })
+    serde_json::json!({ "cpu": cpu, "threads": threads, "os": std::env::consts::OS, "arch": std::env::consts::ARCH, "backend": DEVICE.get().copied().unwrap_or(DeviceChoice::Cpu).backend() })
 }
 
 fn run_bench(args: BenchArgs) -> Outcome {

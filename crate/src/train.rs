@@ -94,6 +94,13 @@ pub struct TrainConfig {
     /// Search iterations per teacher plan in the imitation epochs. Default 200.
     #[serde(default = "default_teacher_iterations")]
     pub teacher_iterations: usize,
+    /// Where the teacher's search starts in the imitation epochs: `greedy`, the greedy
+    /// heuristic's plan (the default), or `policy`, the policy's own greedy plan, so that
+    /// the teacher corrects the policy's plans rather than showing it someone else's (an
+    /// expert-iteration step: the teacher is never worse than the policy's own plan, and
+    /// its trajectories stay near the states the policy visits).
+    #[serde(default)]
+    pub teacher_start: TeacherStart,
     /// Data-parallel workers. Each takes an equal share of every batch on a thread of its
     /// own, with its own copy of the policy; their gradients are summed in worker order
     /// (the all-reduce of distributed data-parallel training) before one optimizer step.
@@ -103,6 +110,15 @@ pub struct TrainConfig {
     /// the paper's single-device step.
     #[serde(default = "default_workers")]
     pub workers: usize,
+}
+
+/// Where the imitation teacher's search starts; see [`TrainConfig::teacher_start`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum TeacherStart {
+    #[default]
+    Greedy,
+    Policy,
 }
 
 fn default_workers() -> usize {
@@ -295,8 +311,8 @@ pub struct EpochRecord {
     /// under REINFORCE, the teacher's plans under imitation.
     pub train_atcr: f64,
     /// Mean completion rate of what they are measured against, in percent: the greedy
-    /// baseline's episodes under REINFORCE, the greedy heuristic's plans (where the
-    /// teacher's search starts) under imitation.
+    /// baseline's episodes under REINFORCE, the plans the teacher's search starts from
+    /// under imitation (the greedy heuristic's, or the policy's; see `teacher_start`).
     pub baseline_train_atcr: f64,
     pub mean_loss: f64,
     /// Mean gradient L2 norm before clipping.
@@ -662,8 +678,8 @@ impl ModuleVisitor for GradSum {
 }
 
 /// The imitation loss of a batch: the mean negative log-probability of the teacher's
-/// plans (the search from the greedy plan, seeded per batch). Also returns the teacher's
-/// and the greedy plans' completion rates.
+/// plans (the search from the greedy heuristic's or the policy's greedy plan, seeded per
+/// batch). Also returns the teacher's and the starting plans' completion rates.
 fn imitation_loss(
     config: &TrainConfig,
     policy: &PolicyNetwork,
@@ -674,10 +690,20 @@ fn imitation_loss(
     training: &Device,
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
     let options = EnvOptions::default();
+    let refs: Vec<&Instance> = instances.iter().collect();
+    let starts: Vec<crate::policy::Rollout> = match config.teacher_start {
+        TeacherStart::Greedy => instances
+            .iter()
+            .map(|instance| crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from))
+            .collect::<Result<_, _>>()?,
+        TeacherStart::Policy => {
+            let inference = training.clone().without_autodiff();
+            decode(&policy.valid(), policy_config, &refs, options, Selection::Greedy, false, &inference)?.rollouts
+        }
+    };
     let mut teachers = Vec::with_capacity(instances.len());
     let mut greedy_rewards = Vec::with_capacity(instances.len());
-    for (i, instance) in instances.iter().enumerate() {
-        let start = crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from)?;
+    for (i, (instance, start)) in instances.iter().zip(&starts).enumerate() {
         let search = SearchOptions { iterations: config.teacher_iterations, seed: derive_seed(batch_seed, (offset + i) as u64), ..Default::default() };
         teachers.push(improve(instance, &start.plan, &search, &mut |_| true));
         greedy_rewards.push(start.reward);
@@ -687,7 +713,6 @@ fn imitation_loss(
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let refs: Vec<&Instance> = instances.iter().collect();
     let log_probs = teacher_log_probs(policy, policy_config, &refs, &traces, training)?;
     Ok((
         log_probs.neg().mean(),
@@ -850,5 +875,22 @@ range = 1.8
         }
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7")).unwrap_err().to_string().contains("must not exceed batch_size"));
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0")).unwrap_err().to_string().contains("workers must be at least 1"));
+    }
+
+    /// Started from the policy's own greedy plans, the teacher is never worse than them.
+    #[test]
+    fn a_teacher_started_from_the_policy_never_trails_the_policy() {
+        let config = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"policy\"")).unwrap();
+        assert_eq!(config.teacher_start, TeacherStart::Policy);
+        let device = Device::flex();
+        let state = initial_state(&config, &device).unwrap();
+        let policy_config = config.policy_config().unwrap();
+        let instances = training_batch(&config, 1, 0).unwrap();
+        let (_, teacher, start) = imitation_loss(&config, &state.policy, &policy_config, &instances, 0, 9, &device.clone().autodiff()).unwrap();
+        let own = greedy_rates(&frozen_copy(&state.policy), &policy_config, &instances, 6, &device).unwrap();
+        assert_eq!(start, own);
+        assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{teacher:?} against {start:?}");
+        let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
+        assert!(bad.contains("unknown variant `oracle`"), "{bad}");
     }
 }
