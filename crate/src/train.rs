@@ -29,7 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
-use crate::model::decode::{decode, teacher_log_probs, DecodeError, Selection};
+use crate::model::decode::{decode, teacher_log_probs, transformed, DecodeError, Selection};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
 use crate::rng::derive_seed;
@@ -101,6 +101,16 @@ pub struct TrainConfig {
     /// its trajectories stay near the states the policy visits).
     #[serde(default)]
     pub teacher_start: TeacherStart,
+    /// The REINFORCE baseline: `greedy-rollout`, the paper's (a copy of the policy decodes
+    /// greedily), or `shared`, a POMO-style shared baseline: every instance is sampled once
+    /// on each of its first `shared_views` symmetries of the square, and each episode's
+    /// advantage is its reward minus the mean of its instance's episodes. The t-test still
+    /// decides, on the validation set, which policy is kept as the model.
+    #[serde(default)]
+    pub baseline: BaselineKind,
+    /// Episodes per instance under the shared baseline, one per symmetry (2 to 8). Default 8.
+    #[serde(default = "default_shared_views")]
+    pub shared_views: usize,
     /// Data-parallel workers. Each takes an equal share of every batch on a thread of its
     /// own, with its own copy of the policy; their gradients are summed in worker order
     /// (the all-reduce of distributed data-parallel training) before one optimizer step.
@@ -119,6 +129,19 @@ pub enum TeacherStart {
     #[default]
     Greedy,
     Policy,
+}
+
+/// The REINFORCE baseline; see [`TrainConfig::baseline`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum BaselineKind {
+    #[default]
+    GreedyRollout,
+    Shared,
+}
+
+fn default_shared_views() -> usize {
+    8
 }
 
 fn default_workers() -> usize {
@@ -202,6 +225,9 @@ impl TrainConfig {
         }
         if config.imitation_epochs > config.epochs {
             return Err(TrainError::Config(format!("imitation_epochs ({}) counts within epochs ({})", config.imitation_epochs, config.epochs)));
+        }
+        if !(2..=8).contains(&config.shared_views) {
+            return Err(TrainError::Config(format!("shared_views ({}) must be between 2 and 8, the symmetries of the square", config.shared_views)));
         }
         if config.workers > config.batch_size {
             return Err(TrainError::Config(format!("workers ({}) must not exceed batch_size ({})", config.workers, config.batch_size)));
@@ -636,6 +662,8 @@ impl BatchStep<'_> {
     fn share(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize, batch_len: usize) -> Result<ShareResult, TrainError> {
         let (loss, r, rb) = if self.imitation {
             imitation_loss(self.config, policy, self.policy_config, instances, offset, self.batch_seed, self.training)?
+        } else if self.config.baseline == BaselineKind::Shared {
+            self.shared_baseline_loss(policy, instances, offset)?
         } else {
             let refs: Vec<&Instance> = instances.iter().collect();
             let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
@@ -652,6 +680,38 @@ impl BatchStep<'_> {
         let grads = GradientsParams::from_grads(loss.backward(), policy);
         Ok((value as f64, grads, r, rb))
     }
+}
+
+impl BatchStep<'_> {
+    /// REINFORCE with the POMO-style shared baseline: each instance sampled on its first
+    /// `shared_views` symmetries, advantages against the mean of its own episodes. The
+    /// rates returned are each instance's best episode and the mean (its baseline).
+    fn shared_baseline_loss(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+        let views_per = self.config.shared_views;
+        let views: Vec<Instance> = instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
+        let refs: Vec<&Instance> = views.iter().collect();
+        let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
+        let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
+        let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
+        let advantage = shared_advantages(&rates, views_per);
+        let advantage: Vec<f32> = advantage.iter().map(|&a| a as f32).collect();
+        let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [views.len()]), self.training);
+        let best = rates.chunks(views_per).map(|g| g.iter().copied().fold(f64::NEG_INFINITY, f64::max)).collect();
+        let mean = rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
+        Ok((advantage.mul(sampled.log_probs).neg().mean(), best, mean))
+    }
+}
+
+/// Each reward minus the mean of its group of `group` consecutive rewards: the advantages
+/// under a shared baseline, which sum to zero within every group.
+pub fn shared_advantages(rewards: &[f64], group: usize) -> Vec<f64> {
+    rewards
+        .chunks(group.max(1))
+        .flat_map(|g| {
+            let mean = g.iter().sum::<f64>() / g.len() as f64;
+            g.iter().map(move |r| r - mean)
+        })
+        .collect()
 }
 
 /// Sums the workers' gradients parameter by parameter, in worker order.
@@ -839,9 +899,10 @@ range = 1.8
         let policy_config = config.policy_config().unwrap();
         let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
         let instances = training_batch(&config, 1, 0).unwrap();
-        for imitation in [true, false] {
+        let shared = TrainConfig { baseline: BaselineKind::Shared, shared_views: 3, ..config.clone() };
+        for (imitation, config) in [(true, &config), (false, &config), (false, &shared)] {
             let step = BatchStep {
-                config: &config,
+                config,
                 policy_config: &policy_config,
                 baseline: &state.baseline,
                 imitation,
@@ -865,7 +926,7 @@ range = 1.8
             state.policy.visit(&mut got);
             assert_eq!(got.1, expected.1, "imitation {imitation}");
 
-            let single = TrainConfig { workers: 1, ..config.clone() };
+            let single = TrainConfig { workers: 1, ..(*config).clone() };
             let one = BatchStep { config: &single, ..step };
             let (_, one_grads, _, _) = one.run(&state.policy.valid().train(), &instances).unwrap();
             let mut reached = Collect(&one_grads, Vec::new());
@@ -874,6 +935,7 @@ range = 1.8
             assert!(!got.1.is_empty());
         }
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7")).unwrap_err().to_string().contains("must not exceed batch_size"));
+        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "shared_views = 9")).unwrap_err().to_string().contains("between 2 and 8"));
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0")).unwrap_err().to_string().contains("workers must be at least 1"));
     }
 
@@ -886,11 +948,27 @@ range = 1.8
         let state = initial_state(&config, &device).unwrap();
         let policy_config = config.policy_config().unwrap();
         let instances = training_batch(&config, 1, 0).unwrap();
-        let (_, teacher, start) = imitation_loss(&config, &state.policy, &policy_config, &instances, 0, 9, &device.clone().autodiff()).unwrap();
+        // Before the imitation step: its forward pass in training mode moves the policy's
+        // BatchNorm running statistics, which greedy decoding uses.
         let own = greedy_rates(&frozen_copy(&state.policy), &policy_config, &instances, 6, &device).unwrap();
+        let (_, teacher, start) = imitation_loss(&config, &state.policy, &policy_config, &instances, 0, 9, &device.clone().autodiff()).unwrap();
         assert_eq!(start, own);
         assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{teacher:?} against {start:?}");
         let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
         assert!(bad.contains("unknown variant `oracle`"), "{bad}");
+    }
+
+    /// Shared-baseline advantages are each reward minus its group's mean, so they sum to
+    /// zero within every group.
+    #[test]
+    fn shared_advantages_sum_to_zero_within_each_instance() {
+        let rewards = [0.5, 0.7, 0.9, 0.2, 0.2, 0.2, 1.0, 0.0, 0.5];
+        let advantages = shared_advantages(&rewards, 3);
+        assert_eq!(advantages.len(), rewards.len());
+        for group in advantages.chunks(3) {
+            assert!(group.iter().sum::<f64>().abs() < 1e-12, "{group:?}");
+        }
+        assert!((advantages[0] + 0.2).abs() < 1e-12 && (advantages[2] - 0.2).abs() < 1e-12);
+        assert!(advantages[3..6].iter().all(|a| a.abs() < 1e-12), "equal rewards have no advantage");
     }
 }
