@@ -93,6 +93,15 @@ fn errors_go_to_stderr_with_a_failing_status() {
     assert!(!out.status.success());
     assert!(stderr(&out).contains("unknown solver \"oracle\""), "{}", stderr(&out));
 
+    let out = c2t(&["solve", path(&instance), "--solver", "model", "--device", "tpu"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("--device: unknown device \"tpu\""), "{}", stderr(&out));
+    if !cfg!(feature = "wgpu") {
+        let out = c2t(&["solve", path(&instance), "--solver", "model", "--device", "gpu"]);
+        assert!(!out.status.success());
+        assert!(stderr(&out).contains("--device gpu: this c2t was built without a GPU backend"), "{}", stderr(&out));
+    }
+
     let out = c2t(&["solve", path(&instance), "--perception-radius", "-1"]);
     assert!(!out.status.success());
     assert!(stderr(&out).contains("perception radius -1 must be finite and positive"), "{}", stderr(&out));
