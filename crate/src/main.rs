@@ -31,9 +31,14 @@ struct Cli {
 /// The device `--device` names, set once in `main`.
 static DEVICE: std::sync::OnceLock<DeviceChoice> = std::sync::OnceLock::new();
 
+/// The device `--device` names (the CPU until `main` has parsed it).
+fn device_choice() -> DeviceChoice {
+    DEVICE.get().copied().unwrap_or(DeviceChoice::Cpu)
+}
+
 /// Opens the device `--device` names.
 fn compute_device() -> Result<burn::prelude::Device, Failure> {
-    let choice = DEVICE.get().copied().unwrap_or(DeviceChoice::Cpu);
+    let choice = device_choice();
     choice.open().map_err(|e| Failure(format!("--device {}: {e}", choice.name())))
 }
 
@@ -817,7 +822,7 @@ fn machine() -> serde_json::Value {
         .and_then(|info| info.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
         .unwrap_or_else(|| "unknown".into());
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
-    serde_json::json!({ "cpu": cpu, "threads": threads, "os": std::env::consts::OS, "arch": std::env::consts::ARCH, "backend": DEVICE.get().copied().unwrap_or(DeviceChoice::Cpu).backend() })
+    serde_json::json!({ "cpu": cpu, "threads": threads, "os": std::env::consts::OS, "arch": std::env::consts::ARCH, "backend": device_choice().backend() })
 }
 
 fn run_bench(args: BenchArgs) -> Outcome {

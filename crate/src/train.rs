@@ -662,27 +662,32 @@ impl BatchStep<'_> {
     fn share(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize, batch_len: usize) -> Result<ShareResult, TrainError> {
         let (loss, r, rb) = if self.imitation {
             imitation_loss(self.config, policy, self.policy_config, instances, offset, self.batch_seed, self.training)?
-        } else if self.config.baseline == BaselineKind::Shared {
-            self.shared_baseline_loss(policy, instances, offset)?
         } else {
-            let refs: Vec<&Instance> = instances.iter().collect();
-            let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
-            let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
-            let greedy = decode(self.baseline, self.policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, self.inference)?;
-            let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
-            let rb = completion_rates(instances, greedy.rollouts.iter().map(|x| x.reward));
-            let advantage: Vec<f32> = r.iter().zip(&rb).map(|(a, b)| (a - b) as f32).collect();
-            let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [instances.len()]), self.training);
-            (advantage.mul(sampled.log_probs).neg().mean(), r, rb)
+            match self.config.baseline {
+                BaselineKind::GreedyRollout => self.greedy_rollout_loss(policy, instances, offset)?,
+                BaselineKind::Shared => self.shared_baseline_loss(policy, instances, offset)?,
+            }
         };
         let loss = loss.mul_scalar(instances.len() as f64 / batch_len as f64);
         let value: f32 = loss.clone().detach().into_scalar();
         let grads = GradientsParams::from_grads(loss.backward(), policy);
         Ok((value as f64, grads, r, rb))
     }
-}
 
-impl BatchStep<'_> {
+    /// The paper's REINFORCE (equation 15): the policy samples, the baseline network
+    /// decodes the same instances greedily, and the advantage is the difference of their
+    /// completion rates. Returns the loss and both rates.
+    fn greedy_rollout_loss(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+        let refs: Vec<&Instance> = instances.iter().collect();
+        let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
+        let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
+        let greedy = decode(self.baseline, self.policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, self.inference)?;
+        let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
+        let rb = completion_rates(instances, greedy.rollouts.iter().map(|x| x.reward));
+        let advantages: Vec<f64> = r.iter().zip(&rb).map(|(a, b)| a - b).collect();
+        Ok((reinforce_loss(&advantages, sampled.log_probs, self.training), r, rb))
+    }
+
     /// REINFORCE with the POMO-style shared baseline: each instance sampled on its first
     /// `shared_views` symmetries, advantages against the mean of its own episodes. The
     /// rates returned are each instance's best episode and the mean (its baseline).
@@ -693,13 +698,19 @@ impl BatchStep<'_> {
         let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
         let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
-        let advantage = shared_advantages(&rates, views_per);
-        let advantage: Vec<f32> = advantage.iter().map(|&a| a as f32).collect();
-        let advantage = Tensor::<1>::from_data(TensorData::new(advantage, [views.len()]), self.training);
+        let advantages = shared_advantages(&rates, views_per);
         let best = rates.chunks(views_per).map(|g| g.iter().copied().fold(f64::NEG_INFINITY, f64::max)).collect();
         let mean = rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
-        Ok((advantage.mul(sampled.log_probs).neg().mean(), best, mean))
+        Ok((reinforce_loss(&advantages, sampled.log_probs, self.training), best, mean))
     }
+}
+
+/// The REINFORCE loss: minus the mean of each episode's advantage times its
+/// log-probability (the advantages are constants, so no gradient flows through them).
+fn reinforce_loss(advantages: &[f64], log_probs: Tensor<1>, device: &Device) -> Tensor<1> {
+    let advantages: Vec<f32> = advantages.iter().map(|&a| a as f32).collect();
+    let n = advantages.len();
+    Tensor::<1>::from_data(TensorData::new(advantages, [n]), device).mul(log_probs).neg().mean()
 }
 
 /// Each reward minus the mean of its group of `group` consecutive rewards: the advantages

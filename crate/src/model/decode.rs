@@ -214,10 +214,9 @@ async fn decode_with(
     // Every round completes a task or sends a UAV home, so no episode outlasts this.
     let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
     let mut round = 0;
-    let mut noise = match picker {
-        Picker::Policy(Selection::SampleSeeded(seed)) => Some(Rng::seed_from(seed)),
-        _ => None,
-    };
+    // The generator of `Selection::SampleSeeded`, created at its first draw and carried
+    // from round to round.
+    let mut noise = None;
 
     while !envs.iter().all(Env::is_done) {
         round += 1;
@@ -301,7 +300,7 @@ struct Picked {
 /// # Shapes
 /// - logits, feasible: `[batch, uavs, nodes]`
 /// - forced (a teacher's picks): `[batch, uavs]`, `-1` where nothing is picked
-/// - noise: the generator of [`Selection::SampleSeeded`], if that is the selection
+/// - noise: the generator of [`Selection::SampleSeeded`], seeded from it on first use
 fn allocate(
     logits: Tensor<3>,
     feasible: Tensor<3, Bool>,
@@ -334,8 +333,8 @@ fn allocate(
                     let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
                     masked.detach().add(uniform.log().neg().log().neg()).argmax(1)
                 }
-                Selection::SampleSeeded(_) => {
-                    let rng = noise.get_or_insert_with(|| Rng::seed_from(0));
+                Selection::SampleSeeded(seed) => {
+                    let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
                     let gumbel: Vec<f32> =
                         (0..batch * uavs * nodes).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect();
                     let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
