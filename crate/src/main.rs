@@ -56,6 +56,9 @@ enum Command {
     Eval(EvalArgs),
     /// Train a policy network with REINFORCE and a greedy-rollout baseline.
     Train(TrainArgs),
+    /// Recompute a model's BatchNorm statistics as plain means over batches drawn as in
+    /// training (precise BatchNorm); the weights are kept.
+    Calibrate(CalibrateArgs),
     /// Compare solvers on generated instance families, in the paper's table layout.
     Bench(BenchArgs),
     /// Serve the web pages (index.html, web/, pkg/, models/) on localhost.
@@ -123,6 +126,23 @@ struct TrainArgs {
     /// be the config's); the optimizer starts afresh.
     #[arg(long, conflicts_with = "resume")]
     init: Option<PathBuf>,
+}
+
+#[derive(Args)]
+struct CalibrateArgs {
+    /// The model to calibrate.
+    #[arg(long)]
+    model: PathBuf,
+    /// A training configuration (TOML) whose data mix, batch size and seed the
+    /// calibration batches are drawn with: the model's own, from its run folder or card.
+    #[arg(long)]
+    config: PathBuf,
+    /// Number of calibration batches.
+    #[arg(long, default_value_t = 16)]
+    batches: usize,
+    /// Where to write the calibrated model (may be `--model` itself).
+    #[arg(long)]
+    out: PathBuf,
 }
 
 #[derive(Args)]
@@ -248,6 +268,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => run_validate(args),
         Command::Eval(args) => run_eval(args),
         Command::Train(args) => run_train(args),
+        Command::Calibrate(args) => run_calibrate(args),
         Command::Bench(args) => run_bench(args),
         Command::Serve(args) => run_serve(args),
     });
@@ -276,7 +297,7 @@ fn read_instance(path: &str) -> Result<Instance, Failure> {
 
 /// Writes a file by way of a temporary file and a rename, so that an interrupted write
 /// never leaves a half-written file where a good one was.
-fn write_atomic(path: &Path, text: &str) -> Outcome {
+fn write_atomic(path: &Path, text: impl AsRef<[u8]>) -> Outcome {
     let file_name = path.file_name().ok_or_else(|| Failure(format!("{}: not a file path", path.display())))?;
     let temporary = path.with_file_name(format!(".{}.tmp", file_name.to_string_lossy()));
     std::fs::write(&temporary, text).map_err(|e| Failure(format!("{}: {e}", temporary.display())))?;
@@ -686,6 +707,9 @@ impl c2t::train::TrainObserver for RunFolder {
         metadata.insert("variant".to_string(), config.variant.clone());
         metadata.insert("epochs".to_string(), state.epoch.to_string());
         metadata.insert("validation_atcr".to_string(), format!("{:.3}", record.validation_atcr));
+        if config.calibration_batches > 0 {
+            metadata.insert("batch_norm".to_string(), c2t::train::calibration_note(config, config.calibration_batches));
+        }
         let model = c2t::model::store::to_bytes(&config.policy_config()?, &state.baseline.clone(), metadata)?;
         // The baseline is the best policy the t-test has accepted, so it is the model to use.
         self.write("model.c2t", &model)
@@ -732,6 +756,17 @@ fn run_train(args: TrainArgs) -> Outcome {
     let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
     let state = c2t::train::train(&config, state, &device, &mut folder)?;
     eprintln!("trained {} epochs; the model is {}", state.epoch, args.out.join("model.c2t").display());
+    Ok(())
+}
+
+fn run_calibrate(args: CalibrateArgs) -> Outcome {
+    let bytes = std::fs::read(&args.model).map_err(|e| Failure(format!("{}: {e}", args.model.display())))?;
+    let config = c2t::train::TrainConfig::from_toml(&read_input(&args.config.to_string_lossy())?)
+        .map_err(|e| Failure(format!("{}: {e}", args.config.display())))?;
+    let calibrated = c2t::train::calibrate_model(&bytes, &config, args.batches, &compute_device()?)
+        .map_err(|e| Failure(format!("{}: {e}", args.model.display())))?;
+    write_atomic(&args.out, calibrated)?;
+    eprintln!("calibrated {} on {} batches; wrote {}", args.model.display(), args.batches, args.out.display());
     Ok(())
 }
 

@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
+use crate::model::calibrate::calibrate_batch_norm;
 use crate::model::decode::{decode, teacher_log_probs, transformed, DecodeError, Selection};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -120,6 +121,12 @@ pub struct TrainConfig {
     /// the paper's single-device step.
     #[serde(default = "default_workers")]
     pub workers: usize,
+    /// Batches of the data mix on which each epoch's policy has its BatchNorm statistics
+    /// recomputed as plain means before it is validated, and so before it may become the
+    /// baseline and the model (see [`crate::model::calibrate`]). Default 0: burn's running
+    /// averages, as the paper's training leaves them.
+    #[serde(default)]
+    pub calibration_batches: usize,
 }
 
 /// Where the imitation teacher's search starts; see [`TrainConfig::teacher_start`].
@@ -420,8 +427,39 @@ pub fn training_batch(config: &TrainConfig, epoch: usize, batch: usize) -> Resul
         target -= weight;
     }
     let start = batch * config.batch_size;
-    let size = config.batch_size.min(config.instances_per_epoch - start);
+    let size = config.batch_size.min(config.instances_per_epoch.saturating_sub(start));
     (0..size).map(|i| generate(chosen, stream, i as u64).map_err(|e| TrainError::Config(e.to_string()))).collect()
+}
+
+/// The batches BatchNorm is calibrated on
+/// ([`calibrate_batch_norm`](crate::model::calibrate::calibrate_batch_norm)): `count` batches of
+/// `batch_size` instances drawn from the data mix as training batches are, from a stream
+/// of their own (fixed by the seed, apart from every epoch's).
+pub fn calibration_batches(config: &TrainConfig, count: usize) -> Result<Vec<Vec<Instance>>, TrainError> {
+    // An epoch no run reaches, with room for every batch: its instances are every batch's
+    // full `batch_size`.
+    let calibration = TrainConfig { instances_per_epoch: config.batch_size * count, ..config.clone() };
+    (0..count).map(|b| training_batch(&calibration, u32::MAX as usize, b)).collect()
+}
+
+/// A model file with its BatchNorm statistics calibrated on `batches` batches of the
+/// config's data mix ([`calibration_batches`]); the weights and the configuration are the
+/// file's, and the header's metadata records the calibration.
+pub fn calibrate_model(bytes: &[u8], config: &TrainConfig, batches: usize, device: &Device) -> Result<Vec<u8>, TrainError> {
+    if batches == 0 {
+        return Err(TrainError::Config("calibration needs at least one batch".into()));
+    }
+    let training = device.clone().autodiff();
+    let (mut header, network) = store::from_bytes(bytes, &training)?;
+    let data = calibration_batches(config, batches)?;
+    let calibrated = calibrate_batch_norm(&network, &header.config, &data, &training)?;
+    header.metadata.insert("batch_norm".into(), calibration_note(config, batches));
+    Ok(store::to_bytes(&header.config, &calibrated, header.metadata)?)
+}
+
+/// How a model's BatchNorm statistics were calibrated, for its file's metadata.
+pub fn calibration_note(config: &TrainConfig, batches: usize) -> String {
+    format!("calibrated on {batches} batches of {} instances of the training mix, seed {}", config.batch_size, config.seed)
 }
 
 /// Greedy completion rates of a network on instances, decoded in chunks of `chunk`.
@@ -495,7 +533,10 @@ pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &D
             network
         }
     };
-    let baseline = frozen_copy(&policy);
+    let baseline = match config.calibration_batches {
+        0 => frozen_copy(&policy),
+        count => calibrate_batch_norm(&policy, &policy_config, &calibration_batches(config, count)?, &training)?,
+    };
     let validation = validation_set(config)?;
     let chunk = config.batch_size;
     let baseline_validation = greedy_rates(&baseline, &policy_config, &validation, chunk, &device.clone().without_autodiff())?;
@@ -536,6 +577,7 @@ pub fn train(
     let training = device.clone().autodiff();
     let inference = device.clone().without_autodiff();
     let validation = validation_set(config)?;
+    let calibration = (config.calibration_batches > 0).then(|| calibration_batches(config, config.calibration_batches)).transpose()?;
     let batches = config.batches_per_epoch();
     while state.epoch < config.epochs {
         let epoch = state.epoch + 1;
@@ -568,7 +610,10 @@ pub fn train(
                 seconds: observer.now() - started,
             });
         }
-        let evaluated = frozen_copy(&state.policy);
+        let evaluated = match &calibration {
+            Some(batches) => calibrate_batch_norm(&state.policy, &policy_config, batches, &training)?,
+            None => frozen_copy(&state.policy),
+        };
         let policy_validation = greedy_rates(&evaluated, &policy_config, &validation, config.batch_size, &inference)?;
         let p_value = paired_t_test_greater(&policy_validation, &state.baseline_validation);
         let mean = |v: &[f64]| 100.0 * v.iter().sum::<f64>() / v.len().max(1) as f64;

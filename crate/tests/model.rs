@@ -1,8 +1,10 @@
 //! The policy network on the CPU backend: shapes, masks, equivariance, determinism,
 //! variants, inference options and weights.
 
+use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
+use c2t::model::calibrate::calibrate_batch_norm;
 use c2t::model::decode::{decode, plan, teacher_log_probs, transformed, InferenceOptions, Selection};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
@@ -296,4 +298,80 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
     let mut broken = teachers[0].clone();
     broken.rounds[0].assignments[0].1 = batch[0].num_tasks() + 5;
     assert!(teacher_log_probs(&network, &config, &refs[..1], &[broken], &autodiff).is_err());
+}
+
+/// Every float tensor of a module (parameters and running statistics), in visiting order.
+fn float_tensors(network: &PolicyNetwork) -> Vec<Vec<f32>> {
+    struct Collect(Vec<Vec<f32>>);
+    impl ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            self.0.push(param.val().into_data().to_vec::<f32>().unwrap());
+        }
+    }
+    let mut collect = Collect(Vec::new());
+    network.visit(&mut collect);
+    collect.0
+}
+
+/// The largest absolute difference between two tensors' values.
+fn max_difference<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
+    let (a, b) = (a.into_data().to_vec::<f32>().unwrap(), b.into_data().to_vec::<f32>().unwrap());
+    assert_eq!(a.len(), b.len());
+    a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
+}
+
+/// Calibrated on a single batch, every encoder norm holds that batch's own statistics: the
+/// frozen encoder reproduces, on that batch, what the training-mode encoder computes with
+/// batch statistics. The weights are untouched, and the plans still pass the validator.
+#[test]
+fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
+    let autodiff = device().autodiff();
+    let config = PolicyConfig::variant(Variant::C2tJa).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
+    let network = config.init(&autodiff).unwrap();
+    let batch = instances(4, 14, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let nodes = batch.iter().map(Instance::num_nodes).max().unwrap();
+    let calibrated = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
+
+    let training = network.encode(&node_inputs(&refs, None, config.channel_hops(), nodes, &autodiff)).0.nodes;
+    let frozen = calibrated.encode(&node_inputs(&refs, None, config.channel_hops(), nodes, &device())).0.nodes;
+    let difference = max_difference(training.inner(), frozen);
+    assert!(difference < 1e-4, "the frozen encoder differs from batch statistics by {difference}");
+
+    // Only the running statistics moved: two tensors for each of the five norms (two per
+    // encoder layer, one in the decoder).
+    let (before, after) = (float_tensors(&network.valid()), float_tensors(&calibrated));
+    assert_eq!(before.len(), after.len());
+    let changed = before.iter().zip(&after).filter(|(a, b)| a != b).count();
+    assert_eq!(changed, 10, "the weights are the network's own; only the 10 BatchNorm statistics change");
+    for instance in &batch {
+        let decoded = decode(&calibrated, &config, &[instance], EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        validate(instance, &decoded.rollouts[0].plan).unwrap();
+    }
+}
+
+/// The statistics are plain means, so a batch repeated twice calibrates as it does once,
+/// and whatever running statistics the network had before do not matter.
+#[test]
+fn calibration_is_a_plain_mean_that_forgets_earlier_statistics() {
+    let autodiff = device().autodiff();
+    let config = PolicyConfig::variant(Variant::C2tJa).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
+    let network = config.init(&autodiff).unwrap();
+    let batch = instances(3, 12, 2);
+    let once = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
+    // Training-mode forwards on other instances move the running statistics first.
+    let other = instances(5, 25, 3);
+    let refs: Vec<&Instance> = other.iter().collect();
+    decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff).unwrap();
+    let twice = calibrate_batch_norm(&network, &config, &[batch.clone(), batch], &autodiff).unwrap();
+
+    let probe = &instances(1, 16, 2)[0];
+    let probabilities = |net: &PolicyNetwork| {
+        let decoded = decode(net, &config, &[probe], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+        decoded.inspection.unwrap().rounds.into_iter().flat_map(|r| r.picks).flat_map(|p| p.probabilities).flatten().collect::<Vec<f32>>()
+    };
+    let (a, b) = (probabilities(&once), probabilities(&twice));
+    assert_eq!(a.len(), b.len(), "the same plan");
+    let difference = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
+    assert!(difference < 1e-4, "the decisions' probabilities differ by {difference}");
 }

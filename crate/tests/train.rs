@@ -241,3 +241,39 @@ fn an_extended_run_matches_one_configured_longer_from_the_start() {
     let shorter = refused(CONFIG.replace("epochs = 4", "epochs = 2").replace("imitation_epochs = 1", "imitation_epochs = 2"));
     assert!(shorter.contains("below the 3 epochs the run has completed"), "{shorter}");
 }
+
+/// `calibration_batches` recomputes each epoch's BatchNorm statistics before validation,
+/// and `c2t calibrate` does the same to a saved model: the result loads, its header says
+/// how it was calibrated, and it plans validly. Bad requests are clear errors.
+#[test]
+fn models_are_calibrated_in_training_and_afterwards() {
+    let dir = scratch("calibrate");
+    let config = dir.join("config.toml");
+    std::fs::write(&config, CONFIG.replace("epochs = 4", "epochs = 2").replace("seed = 3", "seed = 3\ncalibration_batches = 2")).unwrap();
+    let run = dir.join("run");
+    assert!(train(&run, &config, false).wait().unwrap().success());
+    let trained = std::fs::read(run.join("model.c2t")).unwrap();
+    let (header, _) = from_bytes(&trained, &Device::flex()).unwrap();
+    assert!(header.metadata["batch_norm"].contains("calibrated on 2 batches of 8 instances"), "{:?}", header.metadata);
+
+    let calibrate = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_c2t")).arg("calibrate").args(args).output().unwrap();
+    let model = run.join("model.c2t");
+    let out_path = dir.join("calibrated.c2t");
+    let (model, out_path, config) = (model.to_str().unwrap(), out_path.to_str().unwrap(), config.to_str().unwrap());
+    let out = calibrate(&["--model", model, "--config", config, "--batches", "3", "--out", out_path]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (header, network) = from_bytes(&std::fs::read(out_path).unwrap(), &Device::flex()).unwrap();
+    assert!(header.metadata["batch_norm"].contains("calibrated on 3 batches"), "{:?}", header.metadata);
+    let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
+    let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+    c2t::validate(&instance, &decoded.rollouts[0].plan).unwrap();
+
+    let error = |out: std::process::Output| {
+        assert!(!out.status.success());
+        String::from_utf8_lossy(&out.stderr).into_owned()
+    };
+    let message = error(calibrate(&["--model", model, "--config", config, "--batches", "0", "--out", out_path]));
+    assert!(message.contains("at least one batch"), "{message}");
+    let message = error(calibrate(&["--model", config, "--config", config, "--out", out_path]));
+    assert!(message.contains("not a c2t model file"), "{message}");
+}

@@ -138,7 +138,21 @@ pub async fn decode_async(
     inspect: bool,
     device: &Device,
 ) -> Result<Decoded, DecodeError> {
-    decode_with(network, config, instances, env_options, Picker::Policy(selection), inspect, device).await
+    decode_with(network, config, instances, env_options, Picker::Policy(selection), inspect, device, &mut || ()).await
+}
+
+/// Decodes a batch like [`decode`] without inspection, calling `after_round` once after
+/// each round's forward pass: BatchNorm calibration reads the decoder's per-round batch
+/// statistics there.
+pub(crate) fn decode_observed(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    selection: Selection,
+    device: &Device,
+    after_round: &mut dyn FnMut(),
+) -> Result<Decoded, DecodeError> {
+    block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Policy(selection), false, device, after_round))
 }
 
 /// The log-probability the network gives to each teacher's sequence of picks (a trace's
@@ -155,7 +169,7 @@ pub fn teacher_log_probs(
 ) -> Result<Tensor<1>, DecodeError> {
     let rounds: Vec<Vec<Vec<(usize, usize)>>> =
         teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
-    let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Teacher(&rounds), false, device))?;
+    let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Teacher(&rounds), false, device, &mut || ()))?;
     Ok(decoded.log_probs)
 }
 
@@ -192,6 +206,7 @@ async fn decode_with(
     picker: Picker<'_>,
     inspect: bool,
     device: &Device,
+    after_round: &mut dyn FnMut(),
 ) -> Result<Decoded, DecodeError> {
     if instances.is_empty() {
         return Err(DecodeError::EmptyBatch);
@@ -234,6 +249,7 @@ async fn decode_with(
         let inputs = data.to_tensors(batch, uavs, nodes, device);
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded, inputs);
+        after_round();
         let (selection, forced) = match picker {
             Picker::Policy(selection) => (selection, None),
             Picker::Teacher(teacher) => (Selection::Greedy, Some(teacher_choices(teacher, &envs, round, uavs, nodes))),

@@ -178,6 +178,11 @@ pub struct RoundOutputs {
 }
 
 impl Decoder {
+    /// The BatchNorm after the team self-attention (equation 12).
+    pub(crate) fn batch_norm_mut(&mut self) -> &mut BatchNorm {
+        &mut self.uav_norm
+    }
+
     /// Prepares the per-encoding projections.
     pub fn prepare(&self, nodes: Tensor<3>, padding: Tensor<2, Bool>) -> EncodedNodes {
         EncodedNodes {

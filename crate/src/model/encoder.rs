@@ -198,6 +198,11 @@ pub struct Encoder {
 }
 
 impl Encoder {
+    /// Every BatchNorm of the encoder, layer by layer, in forward order.
+    pub(crate) fn batch_norms_mut(&mut self) -> impl Iterator<Item = &mut BatchNorm> {
+        self.layers.iter_mut().flat_map(|layer| [&mut layer.norm_mix, &mut layer.norm_feed_forward])
+    }
+
     /// # Shapes
     /// - features: `[batch, nodes, d_input]`
     /// - operators: `[batch, 2R, nodes, nodes]`

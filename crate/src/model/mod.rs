@@ -10,10 +10,12 @@
 //! - [`decode`]: joint allocation round by round, greedy or sampled, with the core's MDP
 //!   as the environment; best-of-N and the 8 symmetries of the square.
 //! - [`store`]: saving and loading a model with its configuration.
+//! - [`calibrate`]: BatchNorm statistics for inference, recomputed as plain means.
 //! - [`backend`]: the device of a native run (the CPU, or a GPU through wgpu).
 
 pub mod attention;
 pub mod backend;
+pub mod calibrate;
 pub mod decode;
 pub mod decoder;
 pub mod encoder;

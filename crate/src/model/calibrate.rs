@@ -1,0 +1,88 @@
+//! Precise BatchNorm statistics for inference.
+//!
+//! BatchNorm normalizes with each batch's own statistics in training and with running
+//! averages at inference. burn keeps those as an exponential moving average (momentum
+//! 0.1), which weights the last few updates most. For the encoder that is the last few
+//! training batches, each drawn from one family of the data mix. For the decoder it is
+//! worse: its norm is updated once per round, so the average is dominated by the final
+//! rounds of the last batch decoded, where most episodes are over and their UAVs wait at
+//! the base. Greedy decoding then normalizes every round's UAV embeddings with the
+//! statistics of finished episodes.
+//!
+//! Calibration replaces the running averages with plain means of the batch statistics
+//! that training would compute, over batches drawn as in training: for each encoder norm
+//! the mean over the batches, for the decoder's norm the mean over every round of every
+//! batch ("precise BatchNorm", Wu and Johnson, *Rethinking "Batch" in BatchNorm*, 2021).
+//! The weights are untouched, so a calibrated model is the same network with better
+//! inference statistics.
+
+use burn::nn::BatchNorm;
+use burn::prelude::*;
+
+use super::decode::{decode_observed, DecodeError, Selection};
+use super::features::node_inputs;
+use super::{PolicyConfig, PolicyNetwork};
+use crate::instance::Instance;
+
+/// A copy of `network` whose BatchNorm running statistics are the mean batch statistics of
+/// `batches`, decoded greedily with batch statistics as in training. The copy is frozen
+/// for inference (as [`Module::valid`] makes it); `network` itself is left as it was.
+///
+/// `device` must be an autodiff device and `network` must live on it: only there does
+/// BatchNorm take its training path (batch statistics, and updates of the running ones).
+pub fn calibrate_batch_norm(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    batches: &[Vec<Instance>],
+    device: &Device,
+) -> Result<PolicyNetwork, DecodeError> {
+    if batches.is_empty() || batches.iter().any(Vec::is_empty) {
+        return Err(DecodeError::EmptyBatch);
+    }
+    let mut net = network.valid().train();
+    let encoder_momenta: Vec<f64> = net.encoder.batch_norms_mut().map(|norm| norm.momentum).collect();
+    let decoder_momentum = net.decoder.batch_norm_mut().momentum;
+
+    // The encoder: with momentum 1/k at batch k a running average is the plain mean of
+    // the k batch statistics so far. Each layer sees the batch-normalized output of the
+    // one before, as in training.
+    for (k, batch) in batches.iter().enumerate() {
+        let momentum = 1.0 / (k + 1) as f64;
+        net.encoder.batch_norms_mut().for_each(|norm| norm.momentum = momentum);
+        let refs: Vec<&Instance> = batch.iter().collect();
+        let nodes = refs.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+        let _ = net.encode(&node_inputs(&refs, None, config.channel_hops(), nodes, device));
+    }
+
+    // The decoder: momentum 0 freezes the encoder's averages while the batches are decoded
+    // again, and momentum 1 leaves the decoder's norm holding the batch statistics of the
+    // round just run, which a clone (sharing the running state) adds up after each round.
+    net.encoder.batch_norms_mut().for_each(|norm| norm.momentum = 0.0);
+    net.decoder.batch_norm_mut().momentum = 1.0;
+    let observed: BatchNorm = net.decoder.batch_norm_mut().clone();
+    let mut sums: Option<(Tensor<1>, Tensor<1>)> = None;
+    let mut rounds = 0usize;
+    for batch in batches {
+        let refs: Vec<&Instance> = batch.iter().collect();
+        decode_observed(&net, config, &refs, Selection::Greedy, device, &mut || {
+            let (mean, var) = (observed.running_mean.value_sync(), observed.running_var.value_sync());
+            sums = Some(match sums.take() {
+                None => (mean, var),
+                Some((sum_mean, sum_var)) => (sum_mean.add(mean), sum_var.add(var)),
+            });
+            rounds += 1;
+        })?;
+    }
+    let (sum_mean, sum_var) = sums.ok_or(DecodeError::EmptyBatch)?;
+    let norm = net.decoder.batch_norm_mut();
+    norm.running_mean.update(sum_mean.div_scalar(rounds as f64));
+    norm.running_var.update(sum_var.div_scalar(rounds as f64));
+
+    // The momenta are the model's own again, should the copy be trained further.
+    for (norm, momentum) in net.encoder.batch_norms_mut().zip(encoder_momenta) {
+        norm.momentum = momentum;
+    }
+    net.decoder.batch_norm_mut().momentum = decoder_momentum;
+    // `valid` folds the pending updates into the running statistics.
+    Ok(net.valid())
+}
