@@ -1,12 +1,13 @@
 //! Greedy inference with the paper-sized network (d = 128, L = 3, 8 heads, R = 3) on the
 //! CPU backend (flex): time per instance at batch 1 for T100U4 and T200U6, and
-//! throughput at larger batches. The weights are untrained: decoding cost does not depend
+//! throughput at larger batches, each with the core's MDP as the environment and with
+//! the environment on the device (`-device-env`). The weights are untrained: decoding cost does not depend
 //! on them beyond the number of rounds, which is reported alongside.
 
 use std::time::Duration;
 
 use burn::prelude::*;
-use c2t::model::decode::{decode, Selection};
+use c2t::model::decode::{decode, decode_on_device, Selection};
 use c2t::model::{PolicyConfig, Variant};
 use c2t::{generate, EnvOptions, Instance, Preset};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
@@ -28,6 +29,10 @@ fn greedy_inference(c: &mut Criterion) {
         group.throughput(Throughput::Elements(batch));
         group.bench_with_input(BenchmarkId::new(preset, format!("batch{batch}")), &refs, |b, refs| {
             b.iter(|| decode(&network, &config, refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap())
+        });
+        // The same decoding with the environment on the device (`decode_on_device`).
+        group.bench_with_input(BenchmarkId::new(preset, format!("batch{batch}-device-env")), &refs, |b, refs| {
+            b.iter(|| decode_on_device(&network, &config, refs, Selection::Greedy, &device).unwrap())
         });
     }
     group.finish();

@@ -5,7 +5,7 @@ use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::calibrate_batch_norm;
-use c2t::model::decode::{decode, plan, teacher_log_probs, transformed, InferenceOptions, Selection};
+use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, transformed, InferenceOptions, Selection};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -305,7 +305,7 @@ fn float_tensors(network: &PolicyNetwork) -> Vec<Vec<f32>> {
     struct Collect(Vec<Vec<f32>>);
     impl ModuleVisitor for Collect {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-            self.0.push(param.val().into_data().to_vec::<f32>().unwrap());
+            self.0.push(param.val().into_data().try_to_vec::<f32>().unwrap());
         }
     }
     let mut collect = Collect(Vec::new());
@@ -315,7 +315,7 @@ fn float_tensors(network: &PolicyNetwork) -> Vec<Vec<f32>> {
 
 /// The largest absolute difference between two tensors' values.
 fn max_difference<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
-    let (a, b) = (a.into_data().to_vec::<f32>().unwrap(), b.into_data().to_vec::<f32>().unwrap());
+    let (a, b) = (a.into_data().try_to_vec::<f32>().unwrap(), b.into_data().try_to_vec::<f32>().unwrap());
     assert_eq!(a.len(), b.len());
     a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max)
 }
@@ -346,7 +346,7 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
     assert_eq!(changed, 10, "the weights are the network's own; only the 10 BatchNorm statistics change");
     for instance in &batch {
         let decoded = decode(&calibrated, &config, &[instance], EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
-        validate(instance, &decoded.rollouts[0].plan).unwrap();
+        assert!(validate(instance, &decoded.rollouts[0].plan).is_valid());
     }
 }
 
@@ -374,4 +374,25 @@ fn calibration_is_a_plain_mean_that_forgets_earlier_statistics() {
     assert_eq!(a.len(), b.len(), "the same plan");
     let difference = a.iter().zip(&b).map(|(x, y)| (x - y).abs()).fold(0.0, f32::max);
     assert!(difference < 1e-4, "the decisions' probabilities differ by {difference}");
+}
+
+/// Decoding with the environment on the device gives the plans of decoding with the core's
+/// MDP, greedy and sampled (the same seeded noise), on a batch of mixed sizes and team
+/// sizes, with the same log-probabilities; every plan passes the validator.
+#[test]
+fn decoding_on_the_device_matches_decoding_with_the_core() {
+    let (config, network) = small(Variant::C2tJa);
+    let batch = instances(5, 18, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    for selection in [Selection::Greedy, Selection::SampleSeeded(5)] {
+        let core = decode(&network, &config, &refs, EnvOptions::default(), selection, false, &device()).unwrap();
+        let on_device = decode_on_device(&network, &config, &refs, selection, &device()).unwrap();
+        for (b, (a, d)) in core.rollouts.iter().zip(&on_device.rollouts).enumerate() {
+            assert_eq!(a.plan, d.plan, "instance {b}, {selection:?}");
+            assert_eq!(a.trace, d.trace, "instance {b}, {selection:?}");
+            assert!(validate(&batch[b], &d.plan).is_valid());
+        }
+        let difference = max_difference(core.log_probs, on_device.log_probs);
+        assert!(difference < 1e-3, "log-probabilities differ by {difference}");
+    }
 }

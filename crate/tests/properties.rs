@@ -199,3 +199,102 @@ proptest! {
         prop_assert_eq!(replay(&instance, &plan, EnvOptions::default()).unwrap().reward(), report.metrics.reward);
     }
 }
+
+/// The MDP on tensors (`c2t::model::tensor_env`) against the core's, driven with the same
+/// random joint actions on a batch of instances of different sizes (so padding is
+/// exercised): the same masks (except that the f32 range check may close a pair within its
+/// margin of a UAV's range, never open one), the same states, rewards and ends.
+#[cfg(feature = "model")]
+mod tensor_environment {
+    use super::*;
+    use burn::prelude::*;
+    use c2t::model::tensor_env::{TensorEnv, RANGE_MARGIN};
+
+    /// How far within its range UAV `u` would still be after going to task `j` and home.
+    fn slack(env: &Env<'_>, u: usize, j: usize) -> f64 {
+        let instance = env.instance();
+        let uav = &env.state().uavs[u];
+        uav.range - (uav.flown + uav.pos.distance(instance.pos(j)) + instance.pos(j).distance(instance.base()))
+    }
+
+    fn agree(tensors: &TensorEnv, envs: &[Env<'_>], uavs: usize, nodes: usize) -> Result<(), TestCaseError> {
+        let mask = tensors.mask().into_data().try_to_vec::<bool>().unwrap();
+        let done = tensors.done().into_data().try_to_vec::<bool>().unwrap();
+        let reward = tensors.reward().into_data().try_to_vec::<f32>().unwrap();
+        for (b, env) in envs.iter().enumerate() {
+            let core = env.mask();
+            for u in 0..uavs {
+                for j in 0..nodes {
+                    let here = mask[(b * uavs + u) * nodes + j];
+                    let there = u < core.uavs() && j < core.nodes() && core.get(u, j);
+                    if here != there {
+                        prop_assert!(there, "instance {b}: the device opens ({u}, {j}), which the core closes");
+                        prop_assert!(slack(env, u, j) < 2.0 * RANGE_MARGIN as f64, "instance {b}: ({u}, {j}) closed far from the range limit");
+                    }
+                }
+            }
+            prop_assert_eq!(done[b], env.is_done(), "instance {}", b);
+            prop_assert!((reward[b] as f64 - env.reward()).abs() < 1e-3, "instance {b}: reward {} against {}", reward[b], env.reward());
+            let (views, completed) = tensors.view(b).unwrap();
+            for (u, uav) in env.state().uavs.iter().enumerate() {
+                let view = &views[u];
+                prop_assert!((view.pos[0] as f64 - uav.pos.x).abs() < 1e-5 && (view.pos[1] as f64 - uav.pos.y).abs() < 1e-5);
+                prop_assert!((view.flown as f64 - uav.flown).abs() < 1e-4, "flown {} against {}", view.flown, uav.flown);
+                prop_assert_eq!(view.returned, uav.returned);
+                let mut history = vec![false; nodes];
+                history[BASE] = true;
+                uav.history.iter().for_each(|&j| history[j] = true);
+                prop_assert_eq!(&view.history, &history);
+            }
+            for (u, view) in views.iter().enumerate().skip(env.state().uavs.len()) {
+                prop_assert!(view.returned && view.history.iter().all(|&h| !h), "padding UAV {} of instance {}", u, b);
+            }
+            for j in 0..nodes {
+                prop_assert_eq!(completed[j], j < env.instance().num_nodes() && env.is_completed(j), "task {} of instance {}", j, b);
+            }
+        }
+        Ok(())
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 32, ..ProptestConfig::default() })]
+
+        #[test]
+        fn the_tensor_environment_follows_the_core_mdp(
+            instances in prop::collection::vec(any_instance(), 1..4), seed in any::<u64>()
+        ) {
+            let device = Device::flex();
+            let refs: Vec<&Instance> = instances.iter().collect();
+            let nodes = instances.iter().map(Instance::num_nodes).max().unwrap();
+            let uavs = instances.iter().map(Instance::num_uavs).max().unwrap();
+            let mut tensors = TensorEnv::new(&refs, nodes, uavs, &device);
+            let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, EnvOptions::full_information())).collect();
+            let mut rng = Rng::seed_from(seed);
+            agree(&tensors, &envs, uavs, nodes)?;
+            while !envs.iter().all(Env::is_done) {
+                // A random joint action on the pairs both environments open, tasks
+                // preferred, so that episodes run long.
+                let mask = tensors.mask().into_data().try_to_vec::<bool>().unwrap();
+                let mut assignment = vec![-1i64; instances.len() * uavs];
+                for (b, env) in envs.iter_mut().enumerate() {
+                    if env.is_done() {
+                        continue;
+                    }
+                    let mut action = env.begin_joint_action();
+                    let mut order: Vec<usize> = action.pending().collect();
+                    rng.shuffle(&mut order);
+                    for u in order {
+                        let open: Vec<usize> =
+                            (1..env.instance().num_nodes()).filter(|&j| action.is_feasible(u, j) && mask[(b * uavs + u) * nodes + j]).collect();
+                        let j = if open.is_empty() || rng.chance(0.1) { BASE } else { *rng.choose(&open).unwrap() };
+                        action.assign(u, j).unwrap();
+                        assignment[b * uavs + u] = j as i64;
+                    }
+                    env.step(&action).unwrap();
+                }
+                tensors.step(Tensor::from_data(TensorData::new(assignment, [instances.len(), uavs]), &device));
+                agree(&tensors, &envs, uavs, nodes)?;
+            }
+        }
+    }
+}

@@ -266,7 +266,7 @@ fn models_are_calibrated_in_training_and_afterwards() {
     assert!(header.metadata["batch_norm"].contains("calibrated on 3 batches"), "{:?}", header.metadata);
     let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
     let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
-    c2t::validate(&instance, &decoded.rollouts[0].plan).unwrap();
+    assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
 
     let error = |out: std::process::Output| {
         assert!(!out.status.success());

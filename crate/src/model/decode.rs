@@ -8,6 +8,11 @@
 //! core's and passes the validator by construction, and a batch leaves the device once
 //! per round.
 //!
+//! [`decode_on_device`] keeps the environment on the device instead
+//! ([`super::tensor_env::TensorEnv`]): a round reads back only whether every episode is
+//! over, and the picks of all rounds come back once at the end to be replayed through the
+//! core's MDP, which checks every pair, so its plans are the core's as well.
+//!
 //! Decoding is `async` because WebGPU in the browser can read a tensor back only
 //! asynchronously; each round's reads (the chosen pairs, and what is inspected) are
 //! gathered into one tensor and read once. Native callers use the blocking wrappers
@@ -20,9 +25,10 @@ use glam::DVec2;
 use serde::Serialize;
 
 use super::attention::MASKED;
-use super::decoder::EncodedNodes;
+use super::decoder::{EncodedNodes, RoundInputs};
 use super::encoder::LayerInspection;
 use super::features::{node_inputs, round_data};
+use super::tensor_env::TensorEnv;
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::{Instance, Task};
 use crate::mdp::{Env, EnvOptions, MdpError};
@@ -55,6 +61,8 @@ pub enum DecodeError {
     EmptyBatch,
     #[error("reading the chosen pairs back from the device failed: {0}")]
     Read(String),
+    #[error("the device's environment and the core's MDP disagree on when episode {0} ends")]
+    Disagreement(usize),
 }
 
 /// The outcome of decoding a batch.
@@ -153,6 +161,108 @@ pub(crate) fn decode_observed(
     after_round: &mut dyn FnMut(),
 ) -> Result<Decoded, DecodeError> {
     block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Policy(selection), false, device, after_round))
+}
+
+/// Decodes a batch with the environment on the device ([`TensorEnv`]) instead of the
+/// core's MDP, blocking until done; see [`decode_on_device_async`].
+pub fn decode_on_device(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    selection: Selection,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
+    block_on(decode_on_device_async(network, config, instances, selection, device))
+}
+
+/// Decodes a batch with the environment on the device: every round's masks, histories
+/// and UAV states come from [`TensorEnv`], so the only read of a round is whether every
+/// episode is over (one flag per instance). The picks of all rounds come back in one read
+/// at the end and are replayed through the core's MDP, which checks every pair, so every
+/// plan is the core's and passes the validator. Full information, no inspection; the
+/// log-probabilities are tracked by autodiff on an autodiff device, as [`decode`]'s are.
+pub async fn decode_on_device_async(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    selection: Selection,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
+    if instances.is_empty() {
+        return Err(DecodeError::EmptyBatch);
+    }
+    let batch = instances.len();
+    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+    let uavs = instances.iter().map(|i| i.num_uavs()).max().unwrap_or(1);
+    let (encoded, _) = network.encode(&node_inputs(instances, None, config.channel_hops(), nodes, device));
+    let mut env = TensorEnv::new(instances, nodes, uavs, device);
+    let mut log_probs = Tensor::<1>::zeros([batch], device);
+    let mut picks = Vec::new();
+    let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
+    let mut noise = None;
+    loop {
+        if picks.len() >= limit {
+            return Err(MdpError::Runaway(limit).into());
+        }
+        let feasible = env.mask();
+        let inputs = RoundInputs { uav_state: env.uav_state(), feasible: feasible.clone(), history: env.history(), uav_padding: env.uav_padding() };
+        let outputs = network.round(&encoded, inputs);
+        let picked = allocate(outputs.logits, feasible, selection, None, &mut noise, false);
+        log_probs = log_probs.add(picked.log_prob);
+        env.step(assignment(picked.choices.clone(), uavs, nodes));
+        picks.push(picked.choices);
+        let mut reads = Reads::default();
+        reads.push(env.done().float());
+        if reads.read().await?[0].iter().all(|&done| done > 0.5) {
+            break;
+        }
+    }
+    let rounds = picks.len();
+    let mut reads = Reads::default();
+    reads.push(Tensor::cat(picks, 1).float());
+    let values = reads.read().await?.remove(0);
+    let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, EnvOptions::default())).collect();
+    for round in 0..rounds {
+        for (b, env) in envs.iter_mut().enumerate() {
+            let choices = &values[b * rounds * uavs + round * uavs..b * rounds * uavs + (round + 1) * uavs];
+            if env.is_done() {
+                if choices.iter().any(|&choice| choice >= 0.0) {
+                    return Err(DecodeError::Disagreement(b));
+                }
+                continue;
+            }
+            let mut action = env.begin_joint_action();
+            for &choice in choices {
+                if choice >= 0.0 {
+                    let choice = choice as usize;
+                    action.assign(choice / nodes, choice % nodes)?;
+                }
+            }
+            env.step(&action)?;
+        }
+    }
+    if let Some(b) = envs.iter().position(|env| !env.is_done()) {
+        return Err(DecodeError::Disagreement(b));
+    }
+    let rollouts = envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
+    Ok(Decoded { rollouts, log_probs, inspection: None })
+}
+
+/// A joint action's picks (`[batch, uavs]` flat `u * nodes + j` indices in pick order,
+/// `-1` for none) as each UAV's node, `[batch, uavs]`, `-1` for a UAV given nothing.
+fn assignment(choices: Tensor<2, Int>, uavs: usize, nodes: usize) -> Tensor<2, Int> {
+    let [batch, picks] = choices.dims();
+    let device = choices.device();
+    let mut assignment = Tensor::<2, Int>::full([batch, uavs], -1, &device);
+    for k in 0..picks {
+        let choice = choices.clone().slice([0..batch, k..k + 1]).reshape([batch]);
+        let picked = choice.clone().greater_equal_elem(0).reshape([batch, 1]).repeat_dim(1, uavs);
+        let at = choice.clamp_min(0);
+        let uav = one_hot(at.clone().div_scalar(nodes as i64), uavs).bool_and(picked);
+        let node = at.remainder_scalar(nodes as i64).reshape([batch, 1]).repeat_dim(1, uavs);
+        assignment = assignment.mask_where(uav, node);
+    }
+    assignment
 }
 
 /// The log-probability the network gives to each teacher's sequence of picks (a trace's

@@ -10,6 +10,7 @@
 //! - [`decode`]: joint allocation round by round, greedy or sampled, with the core's MDP
 //!   as the environment; best-of-N and the 8 symmetries of the square.
 //! - [`store`]: saving and loading a model with its configuration.
+//! - [`tensor_env`]: the MDP for a whole batch on tensors, for decoding on the device.
 //! - [`calibrate`]: BatchNorm statistics for inference, recomputed as plain means.
 //! - [`backend`]: the device of a native run (the CPU, or a GPU through wgpu).
 
@@ -21,6 +22,7 @@ pub mod decoder;
 pub mod encoder;
 pub mod features;
 pub mod store;
+pub mod tensor_env;
 
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
