@@ -6,10 +6,42 @@ Usage: python3 scripts/model-card.py RUN_DIR BENCH_JSON "MACHINE" > RUN_DIR/CARD
 RUN_DIR holds config.toml, metrics.jsonl and model.c2t as `c2t train` wrote them; BENCH_JSON
 is the output of `scripts/bench-models.sh ... --json`-style `c2t bench --json`; the card
 shows the rows for this model's label (the folder's name) and for the greedy heuristic.
+
+       python3 scripts/model-card.py --held-out RUN_DIR BENCH_JSON
+
+rewrites only the card's held-out section (its last) from BENCH_JSON, in place, keeping
+everything above it as it is.
 """
 import json
 import sys
 from pathlib import Path
+
+def held_out(label, bench):
+    """The card's held-out section, as text."""
+    lines = ["## Held-out results\n"]
+    lines.append(f"Greedy decoding, {bench['count']} instances per family generated from seed {bench['seed']} (training never")
+    lines.append("draws from it), every plan checked by the validator; ATCR mean ± 95% CI and time per instance")
+    lines.append("on the same machine, next to the greedy heuristic. Reproduce with")
+    lines.append("`scripts/bench-models.sh models/" + label + " [other model folders]`.\n")
+    lines.append("| Instance | Method | ATCR (%) | Time (s) | Gap (%) |")
+    lines.append("|---|---|---|---|---|")
+    last = None
+    for row in bench["rows"]:
+        if row["method"] not in (label, "greedy"):
+            continue
+        family = row["family"] if row["family"] != last else ""
+        last = row["family"]
+        atcr = f"{row['atcr']['mean']:.3f} ± {row['atcr']['ci95']:.3f}"
+        lines.append(f"| {family} | {row['method']} | {atcr} | {row['seconds']['mean']:.5f} | {row['gap']:.2f} |")
+    return "\n".join(lines) + "\n"
+
+
+if sys.argv[1] == "--held-out":
+    run, bench = Path(sys.argv[2]), json.loads(Path(sys.argv[3]).read_text())
+    card = (run / "CARD.md").read_text()
+    above = card[: card.index("## Held-out results\n")]
+    (run / "CARD.md").write_text(above + held_out(run.name, bench))
+    sys.exit(0)
 
 run, bench_path, machine = Path(sys.argv[1]), Path(sys.argv[2]), sys.argv[3]
 label = run.name
@@ -42,18 +74,5 @@ print("| epoch | phase | train ATCR % | reference on train % | validation ATCR %
 print("|---|---|---|---|---|---|---|---|---|---|")
 for r in history:
     print(f"| {r['epoch']} | {r.get('phase', 'reinforce')} | {r['train_atcr']:.2f} | {r['baseline_train_atcr']:.2f} | {r['validation_atcr']:.2f} | {r['baseline_validation_atcr']:.2f} | {r['p_value']:.4f} | {'yes' if r['baseline_updated'] else ''} | {r['mean_grad_norm']:.2f} | {r['seconds']:.0f} |")
-print("\n## Held-out results\n")
-print(f"Greedy decoding, {bench['count']} instances per family generated from seed {bench['seed']} (training never")
-print("draws from it), every plan checked by the validator; ATCR mean ± 95% CI and time per instance")
-print("on the same machine, next to the greedy heuristic. Reproduce with")
-print("`scripts/bench-models.sh models/" + label + " [other model folders]`.\n")
-print("| Instance | Method | ATCR (%) | Time (s) | Gap (%) |")
-print("|---|---|---|---|---|")
-last = None
-for row in bench["rows"]:
-    if row["method"] not in (label, "greedy"):
-        continue
-    family = row["family"] if row["family"] != last else ""
-    last = row["family"]
-    atcr = f"{row['atcr']['mean']:.3f} ± {row['atcr']['ci95']:.3f}"
-    print(f"| {family} | {row['method']} | {atcr} | {row['seconds']['mean']:.5f} | {row['gap']:.2f} |")
+print()
+print(held_out(label, bench), end="")
