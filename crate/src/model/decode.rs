@@ -188,12 +188,7 @@ pub async fn decode_on_device_async(
     selection: Selection,
     device: &Device,
 ) -> Result<Decoded, DecodeError> {
-    if instances.is_empty() {
-        return Err(DecodeError::EmptyBatch);
-    }
-    let batch = instances.len();
-    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
-    let uavs = instances.iter().map(|i| i.num_uavs()).max().unwrap_or(1);
+    let (batch, nodes, uavs) = batch_shape(instances)?;
     let (encoded, _) = network.encode(&node_inputs(instances, None, config.channel_hops(), nodes, device));
     let mut env = TensorEnv::new(instances, nodes, uavs, device);
     let mut log_probs = Tensor::<1>::zeros([batch], device);
@@ -246,6 +241,17 @@ pub async fn decode_on_device_async(
     }
     let rollouts = envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
     Ok(Decoded { rollouts, log_probs, inspection: None })
+}
+
+/// The batch size and the node and UAV counts a batch is padded to; an empty batch is an
+/// error.
+fn batch_shape(instances: &[&Instance]) -> Result<(usize, usize, usize), DecodeError> {
+    if instances.is_empty() {
+        return Err(DecodeError::EmptyBatch);
+    }
+    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+    let uavs = instances.iter().map(|i| i.num_uavs()).max().unwrap_or(1);
+    Ok((instances.len(), nodes, uavs))
 }
 
 /// A joint action's picks (`[batch, uavs]` flat `u * nodes + j` indices in pick order,
@@ -318,12 +324,7 @@ async fn decode_with(
     device: &Device,
     after_round: &mut dyn FnMut(),
 ) -> Result<Decoded, DecodeError> {
-    if instances.is_empty() {
-        return Err(DecodeError::EmptyBatch);
-    }
-    let batch = instances.len();
-    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
-    let uavs = instances.iter().map(|i| i.num_uavs()).max().unwrap_or(1);
+    let (batch, nodes, uavs) = batch_shape(instances)?;
     let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, env_options)).collect();
     let partial = env_options.perception_radius.is_some();
     let hops = config.channel_hops();
