@@ -30,7 +30,7 @@ use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::calibrate::calibrate_batch_norm;
-use crate::model::decode::{decode, teacher_log_probs, transformed, DecodeError, Selection};
+use crate::model::decode::{decode, decode_on_device, teacher_log_probs, transformed, DecodeError, Decoded, Selection};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
 use crate::rng::derive_seed;
@@ -127,6 +127,22 @@ pub struct TrainConfig {
     /// averages, as the paper's training leaves them.
     #[serde(default)]
     pub calibration_batches: usize,
+    /// Where REINFORCE's episodes are decoded: `core`, the core's f64 MDP with one read of
+    /// the picks per round, or `device`, the MDP on the device's tensors with one read of
+    /// the done flags per round and the picks replayed through the core at the end (see
+    /// [`crate::model::tensor_env`]). Imitation always scores the teacher's picks in the
+    /// core's MDP. Default `core`.
+    #[serde(default)]
+    pub environment: EnvironmentKind,
+}
+
+/// Where episodes are decoded in training; see [`TrainConfig::environment`].
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum EnvironmentKind {
+    #[default]
+    Core,
+    Device,
 }
 
 /// Where the imitation teacher's search starts; see [`TrainConfig::teacher_start`].
@@ -719,14 +735,23 @@ impl BatchStep<'_> {
         Ok((value as f64, grads, r, rb))
     }
 
+    /// Decodes a batch in the configured environment: the core's MDP, or the MDP on the
+    /// device's tensors.
+    fn decode(&self, network: &PolicyNetwork, instances: &[&Instance], selection: Selection, device: &Device) -> Result<Decoded, TrainError> {
+        Ok(match self.config.environment {
+            EnvironmentKind::Core => decode(network, self.policy_config, instances, EnvOptions::default(), selection, false, device)?,
+            EnvironmentKind::Device => decode_on_device(network, self.policy_config, instances, selection, device)?,
+        })
+    }
+
     /// The paper's REINFORCE (equation 15): the policy samples, the baseline network
     /// decodes the same instances greedily, and the advantage is the difference of their
     /// completion rates. Returns the loss and both rates.
     fn greedy_rollout_loss(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let refs: Vec<&Instance> = instances.iter().collect();
         let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
-        let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
-        let greedy = decode(self.baseline, self.policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, self.inference)?;
+        let sampled = self.decode(policy, &refs, sampling, self.training)?;
+        let greedy = self.decode(self.baseline, &refs, Selection::Greedy, self.inference)?;
         let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
         let rb = completion_rates(instances, greedy.rollouts.iter().map(|x| x.reward));
         let advantages: Vec<f64> = r.iter().zip(&rb).map(|(a, b)| a - b).collect();
@@ -741,7 +766,7 @@ impl BatchStep<'_> {
         let views: Vec<Instance> = instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
         let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
-        let sampled = decode(policy, self.policy_config, &refs, EnvOptions::default(), sampling, false, self.training)?;
+        let sampled = self.decode(policy, &refs, sampling, self.training)?;
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
         let advantages = shared_advantages(&rates, views_per);
         let best = rates.chunks(views_per).map(|g| g.iter().copied().fold(f64::NEG_INFINITY, f64::max)).collect();

@@ -277,3 +277,27 @@ fn models_are_calibrated_in_training_and_afterwards() {
     let message = error(calibrate(&["--model", config, "--config", config, "--out", out_path]));
     assert!(message.contains("not a c2t model file"), "{message}");
 }
+
+/// Training with the environment on the device (`environment = "device"`) runs REINFORCE
+/// with both baselines to the end and gives a model that plans validly; a config naming
+/// another environment is a clear error.
+#[test]
+fn training_decodes_on_the_device_when_asked() {
+    let dir = scratch("device-env");
+    for (name, baseline) in [("rollout", "greedy-rollout"), ("shared", "shared")] {
+        let config = dir.join(format!("{name}.toml"));
+        let text = CONFIG
+            .replace("epochs = 4", "epochs = 2")
+            .replace("imitation_epochs = 1", "imitation_epochs = 0")
+            .replace("seed = 3", &format!("seed = 3\nenvironment = \"device\"\nbaseline = \"{baseline}\""));
+        std::fs::write(&config, text).unwrap();
+        let run = dir.join(name);
+        assert!(train(&run, &config, false).wait().unwrap().success(), "{baseline}");
+        let (header, network) = from_bytes(&std::fs::read(run.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+        let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
+        let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+        assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
+    }
+    let bad = TrainConfig::from_toml(&CONFIG.replace("seed = 3", "seed = 3\nenvironment = \"gpu\"")).unwrap_err().to_string();
+    assert!(bad.contains("environment") || bad.contains("unknown variant"), "{bad}");
+}
