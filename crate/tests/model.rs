@@ -18,8 +18,13 @@ fn device() -> Device {
 
 /// A small network, so that the tests stay quick; the paper's sizes are the defaults.
 fn small(variant: Variant) -> (PolicyConfig, PolicyNetwork) {
+    small_on(variant, &device())
+}
+
+/// The small network on a given device (an autodiff one, for calibration).
+fn small_on(variant: Variant, device: &Device) -> (PolicyConfig, PolicyNetwork) {
     let config = PolicyConfig::variant(variant).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
-    let network = config.init(&device()).unwrap();
+    let network = config.init(device).unwrap();
     (config, network)
 }
 
@@ -326,8 +331,7 @@ fn max_difference<const D: usize>(a: Tensor<D>, b: Tensor<D>) -> f32 {
 #[test]
 fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
     let autodiff = device().autodiff();
-    let config = PolicyConfig::variant(Variant::C2tJa).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
-    let network = config.init(&autodiff).unwrap();
+    let (config, network) = small_on(Variant::C2tJa, &autodiff);
     let batch = instances(4, 14, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
     let nodes = batch.iter().map(Instance::num_nodes).max().unwrap();
@@ -355,8 +359,7 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
 #[test]
 fn calibration_is_a_plain_mean_that_forgets_earlier_statistics() {
     let autodiff = device().autodiff();
-    let config = PolicyConfig::variant(Variant::C2tJa).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
-    let network = config.init(&autodiff).unwrap();
+    let (config, network) = small_on(Variant::C2tJa, &autodiff);
     let batch = instances(3, 12, 2);
     let once = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     // Training-mode forwards on other instances move the running statistics first.
