@@ -19,7 +19,7 @@
 use burn::nn::BatchNorm;
 use burn::prelude::*;
 
-use super::decode::{decode_observed, DecodeError, Selection};
+use super::decode::{batch_shape, decode_observed, DecodeError, Selection};
 use super::features::node_inputs;
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::Instance;
@@ -50,7 +50,7 @@ pub fn calibrate_batch_norm(
         let momentum = 1.0 / (k + 1) as f64;
         net.encoder.batch_norms_mut().for_each(|norm| norm.momentum = momentum);
         let refs: Vec<&Instance> = batch.iter().collect();
-        let nodes = refs.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+        let (_, nodes, _) = batch_shape(&refs)?;
         let _ = net.encode(&node_inputs(&refs, None, config.channel_hops(), nodes, device));
     }
 

@@ -219,21 +219,15 @@ pub async fn decode_on_device_async(
     let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, EnvOptions::default())).collect();
     for round in 0..rounds {
         for (b, env) in envs.iter_mut().enumerate() {
-            let choices = &values[b * rounds * uavs + round * uavs..b * rounds * uavs + (round + 1) * uavs];
+            let at = b * rounds * uavs + round * uavs;
+            let choices: Vec<i64> = values[at..at + uavs].iter().map(|&choice| choice as i64).collect();
             if env.is_done() {
-                if choices.iter().any(|&choice| choice >= 0.0) {
+                if choices.iter().any(|&choice| choice >= 0) {
                     return Err(DecodeError::Disagreement(b));
                 }
                 continue;
             }
-            let mut action = env.begin_joint_action();
-            for &choice in choices {
-                if choice >= 0.0 {
-                    let choice = choice as usize;
-                    action.assign(choice / nodes, choice % nodes)?;
-                }
-            }
-            env.step(&action)?;
+            apply_picks(env, &choices, nodes)?;
         }
     }
     if let Some(b) = envs.iter().position(|env| !env.is_done()) {
@@ -243,9 +237,23 @@ pub async fn decode_on_device_async(
     Ok(Decoded { rollouts, log_probs, inspection: None })
 }
 
+/// Applies one round's picks (flat `u * nodes + j` indices in pick order, `-1` for none)
+/// to an episode as its joint action; the MDP checks every pair.
+fn apply_picks(env: &mut Env<'_>, choices: &[i64], nodes: usize) -> Result<(), DecodeError> {
+    let mut action = env.begin_joint_action();
+    for &choice in choices {
+        if choice >= 0 {
+            let choice = choice as usize;
+            action.assign(choice / nodes, choice % nodes)?;
+        }
+    }
+    env.step(&action)?;
+    Ok(())
+}
+
 /// The batch size and the node and UAV counts a batch is padded to; an empty batch is an
 /// error.
-fn batch_shape(instances: &[&Instance]) -> Result<(usize, usize, usize), DecodeError> {
+pub(super) fn batch_shape(instances: &[&Instance]) -> Result<(usize, usize, usize), DecodeError> {
     if instances.is_empty() {
         return Err(DecodeError::EmptyBatch);
     }
@@ -392,14 +400,7 @@ async fn decode_with(
             if env.is_done() {
                 continue;
             }
-            let mut action = env.begin_joint_action();
-            for &choice in &choices[b * uavs..(b + 1) * uavs] {
-                if choice >= 0 {
-                    let choice = choice as usize;
-                    action.assign(choice / nodes, choice % nodes)?;
-                }
-            }
-            env.step(&action)?;
+            apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
         }
     }
     let inspection = if inspect { Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes()).await?) } else { None };
