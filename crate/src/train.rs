@@ -30,7 +30,7 @@ use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::calibrate::calibrate_batch_norm;
-use crate::model::decode::{decode, decode_on_device, teacher_log_probs, transformed, DecodeError, Decoded, Selection};
+use crate::model::decode::{decode, decode_on_device, teacher_log_probs, transformed, DecodeError, Decoded, Selection, TeacherOrder};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
 use crate::rng::derive_seed;
@@ -102,6 +102,13 @@ pub struct TrainConfig {
     /// its trajectories stay near the states the policy visits).
     #[serde(default)]
     pub teacher_start: TeacherStart,
+    /// How a teacher's round is scored in the imitation epochs: `trace`, its pairs in UAV
+    /// order (the default, and what the shipped imitation models were trained with), or
+    /// `policy`, in the order the network prefers, so that the loss is the probability of
+    /// the teacher's joint action as a set rather than also of an order of the UAVs the
+    /// network cannot see (see [`TeacherOrder`]).
+    #[serde(default)]
+    pub teacher_order: TeacherOrder,
     /// The REINFORCE baseline: `greedy-rollout`, the paper's (a copy of the policy decodes
     /// greedily), or `shared`, a POMO-style shared baseline: every instance is sampled once
     /// on each of its first `shared_views` symmetries of the square, and each episode's
@@ -854,7 +861,7 @@ fn imitation_loss(
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let log_probs = teacher_log_probs(policy, policy_config, &refs, &traces, training)?;
+    let log_probs = teacher_log_probs(policy, policy_config, &refs, &traces, config.teacher_order, training)?;
     Ok((
         log_probs.neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
@@ -1037,6 +1044,28 @@ range = 1.8
         assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{teacher:?} against {start:?}");
         let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
         assert!(bad.contains("unknown variant `oracle`"), "{bad}");
+    }
+
+    /// The two teacher orders score the same teacher plans (the same search, seeded the
+    /// same way) and differ only in the loss: the set's probability is above one order's.
+    #[test]
+    fn imitation_scores_the_teacher_in_the_configured_order() {
+        let trace = TrainConfig::from_toml(CONFIG).unwrap();
+        assert_eq!(trace.teacher_order, TeacherOrder::Trace);
+        let set = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"policy\"")).unwrap();
+        assert_eq!(set.teacher_order, TeacherOrder::Policy);
+        let device = Device::flex();
+        let state = initial_state(&trace, &device).unwrap();
+        let policy_config = trace.policy_config().unwrap();
+        let instances = training_batch(&trace, 1, 0).unwrap();
+        let autodiff = device.clone().autodiff();
+        let (loss_trace, teacher_trace, _) = imitation_loss(&trace, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        let (loss_set, teacher_set, _) = imitation_loss(&set, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        assert_eq!(teacher_trace, teacher_set);
+        let (loss_trace, loss_set): (f32, f32) = (loss_trace.into_scalar(), loss_set.into_scalar());
+        assert!(loss_set < loss_trace, "set {loss_set}, trace order {loss_trace}");
+        let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"random\"")).unwrap_err().to_string();
+        assert!(bad.contains("unknown variant `random`"), "{bad}");
     }
 
     /// Shared-baseline advantages are each reward minus its group's mean, so they sum to

@@ -5,7 +5,7 @@ use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::calibrate_batch_norm;
-use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, transformed, InferenceOptions, Selection};
+use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, transformed, InferenceOptions, Selection, TeacherOrder};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -262,13 +262,41 @@ fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
         let refs: Vec<&Instance> = batch.iter().collect();
         let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
         let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
-        let scored = teacher_log_probs(&network, &config, &refs, &traces, &device()).unwrap();
+        let scored = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Trace, &device()).unwrap();
         let a = greedy.log_probs.into_data().try_to_vec::<f32>().unwrap();
         let b = scored.into_data().try_to_vec::<f32>().unwrap();
         for (x, y) in a.iter().zip(&b) {
             assert!((x - y).abs() <= 1e-4 * x.abs().max(1.0), "{variant:?}: greedy {a:?}, as a teacher {b:?}");
         }
     }
+}
+
+/// Scored in the network's own order, a teacher's round is a set: listing its pairs in
+/// another order changes nothing, and its score is above that of the one order greedy
+/// decoding picked it in. In the trace's order, the order counts.
+#[test]
+fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
+    let (config, network) = small(Variant::C2tJa);
+    let batch = instances(4, 14, 3);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
+    let mut reversed = traces.clone();
+    for trace in &mut reversed {
+        for round in &mut trace.rounds {
+            round.assignments.reverse();
+        }
+    }
+    let score = |teachers: &[c2t::Trace], order| teacher_log_probs(&network, &config, &refs, teachers, order, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+    let (set, set_reversed) = (score(&traces, TeacherOrder::Policy), score(&reversed, TeacherOrder::Policy));
+    let (sequence, sequence_reversed) = (score(&traces, TeacherOrder::Trace), score(&reversed, TeacherOrder::Trace));
+    for b in 0..batch.len() {
+        assert!((set[b] - set_reversed[b]).abs() <= 1e-4 * set[b].abs().max(1.0), "instance {b}: {set:?} against {set_reversed:?}");
+        // Greedy picked each round in the network's order, so the set's score adds the
+        // probability of the round's other pairs to each pick's: more, never less.
+        assert!(set[b] > sequence[b] + 1e-3, "instance {b}: the set scores {}, one of its orders {}", set[b], sequence[b]);
+    }
+    assert!(sequence.iter().zip(&sequence_reversed).any(|(a, b)| (a - b).abs() > 1e-3), "{sequence:?} against {sequence_reversed:?}");
 }
 
 /// A few gradient steps on a teacher's plans make them more likely, and an invalid
@@ -278,7 +306,6 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
     use burn::optim::{AdamConfig, GradientsParams};
     let (config, _) = small(Variant::C2tJa);
     let autodiff = device().autodiff();
-    let mut network = config.init(&autodiff).unwrap();
     let batch = instances(3, 12, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
     let teachers: Vec<c2t::Trace> = batch
@@ -289,20 +316,27 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
             c2t::replay(i, &plan, EnvOptions::default()).unwrap().trace()
         })
         .collect();
-    let mut optimizer = AdamConfig::new().init();
-    let mean = |network: &PolicyNetwork| -> f32 { teacher_log_probs(network, &config, &refs, &teachers, &autodiff).unwrap().mean().into_scalar() };
-    let before = mean(&network);
-    for _ in 0..8 {
-        let loss = teacher_log_probs(&network, &config, &refs, &teachers, &autodiff).unwrap().neg().mean();
-        let grads = GradientsParams::from_grads(loss.backward(), &network);
-        network = optimizer.step(1e-3, network, grads);
+    for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
+        let mut network = config.init(&autodiff).unwrap();
+        let mut optimizer = AdamConfig::new().init();
+        let mean = |network: &PolicyNetwork| -> f32 { teacher_log_probs(network, &config, &refs, &teachers, order, &autodiff).unwrap().mean().into_scalar() };
+        let before = mean(&network);
+        for _ in 0..8 {
+            let loss = teacher_log_probs(&network, &config, &refs, &teachers, order, &autodiff).unwrap().neg().mean();
+            let grads = GradientsParams::from_grads(loss.backward(), &network);
+            network = optimizer.step(1e-3, network, grads);
+        }
+        let after = mean(&network);
+        assert!(after > before, "{order:?}: log-probability of the teacher plans: {before} before, {after} after");
     }
-    let after = mean(&network);
-    assert!(after > before, "log-probability of the teacher plans: {before} before, {after} after");
 
+    let network = config.init(&autodiff).unwrap();
     let mut broken = teachers[0].clone();
     broken.rounds[0].assignments[0].1 = batch[0].num_tasks() + 5;
-    assert!(teacher_log_probs(&network, &config, &refs[..1], &[broken], &autodiff).is_err());
+    for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
+        let error = teacher_log_probs(&network, &config, &refs[..1], &[broken.clone()], order, &autodiff).unwrap_err().to_string();
+        assert!(error.contains("round 1") && error.contains("does not exist"), "{error}");
+    }
 }
 
 /// Every float tensor of a module (parameters and running statistics), in visiting order.

@@ -22,7 +22,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, softmax};
 use burn::tensor::Distribution;
 use glam::DVec2;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 use super::attention::MASKED;
 use super::decoder::{EncodedNodes, RoundInputs};
@@ -31,7 +31,7 @@ use super::features::{node_inputs, round_data};
 use super::tensor_env::TensorEnv;
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::{Instance, Task};
-use crate::mdp::{Env, EnvOptions, MdpError};
+use crate::mdp::{Env, EnvOptions, Infeasible, MdpError};
 use crate::plan::Trace;
 use crate::policy::Rollout;
 use crate::rng::Rng;
@@ -279,21 +279,43 @@ fn assignment(choices: Tensor<2, Int>, uavs: usize, nodes: usize) -> Tensor<2, I
     assignment
 }
 
-/// The log-probability the network gives to each teacher's sequence of picks (a trace's
-/// rounds, each round's pairs in the trace's order), for imitation: `[batch]`, tracked by
-/// autodiff on an autodiff device. A plan becomes a teacher through
-/// [`replay`](crate::mdp::replay), which picks each round's pairs in UAV order. A teacher
-/// that breaks a rule of the MDP is an error.
+/// How the pairs of a teacher's round are put in order when its plan is scored.
+///
+/// A joint action is a set of pairs, but the decoder picks it pair by pair, so scoring a
+/// teacher's round means choosing an order for its pairs.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TeacherOrder {
+    /// The order of the trace's rounds: UAV order for a plan replayed by
+    /// [`replay`](crate::mdp::replay). The network must then also learn which UAV picks
+    /// first, which nothing in its inputs says, so part of the loss can never be learnt
+    /// and its gradient spreads the first pick's probability over the UAVs.
+    #[default]
+    Trace,
+    /// The network's own order: each pick scores the probability of picking any of the
+    /// round's teacher pairs not yet picked, and the most probable of them is the pick.
+    /// The score is then that of the set, and greedy decoding of a network that puts its
+    /// mass on the teacher's pairs reproduces the teacher's joint action.
+    Policy,
+}
+
+/// The log-probability the network gives to each teacher's picks (a trace's rounds, each
+/// round's pairs in the given order), for imitation: `[batch]`, tracked by autodiff on an
+/// autodiff device. A plan becomes a teacher through [`replay`](crate::mdp::replay),
+/// which lists each round's pairs in UAV order. A teacher that breaks a rule of the MDP is
+/// an error.
 pub fn teacher_log_probs(
     network: &PolicyNetwork,
     config: &PolicyConfig,
     instances: &[&Instance],
     teachers: &[Trace],
+    order: TeacherOrder,
     device: &Device,
 ) -> Result<Tensor<1>, DecodeError> {
     let rounds: Vec<Vec<Vec<(usize, usize)>>> =
         teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
-    let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Teacher(&rounds), false, device, &mut || ()))?;
+    let picker = Picker::Teacher(&rounds, order);
+    let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
     Ok(decoded.log_probs)
 }
 
@@ -303,12 +325,14 @@ enum Picker<'a> {
     /// By the network, greedily or by sampling.
     Policy(Selection),
     /// As the teacher did: `teacher[b][r]` holds round `r + 1`'s `(uav, node)` pairs of
-    /// instance `b`, in pick order.
-    Teacher(&'a [Vec<Vec<(usize, usize)>>]),
+    /// instance `b`, scored in the given order.
+    Teacher(&'a [Vec<Vec<(usize, usize)>>], TeacherOrder),
 }
 
 /// The teacher's flat picks of a round, `[batch * uavs]`, `-1` where nothing is picked.
-fn teacher_choices(teacher: &[Vec<Vec<(usize, usize)>>], envs: &[Env<'_>], round: usize, uavs: usize, nodes: usize) -> Vec<i64> {
+/// A pair naming a UAV or node the instance lacks is an error here, before its flat
+/// index could be mistaken for another UAV's pair.
+fn teacher_choices(teacher: &[Vec<Vec<(usize, usize)>>], envs: &[Env<'_>], round: usize, uavs: usize, nodes: usize) -> Result<Vec<i64>, MdpError> {
     let mut choices = vec![-1i64; envs.len() * uavs];
     for (b, env) in envs.iter().enumerate() {
         if env.is_done() {
@@ -316,10 +340,20 @@ fn teacher_choices(teacher: &[Vec<Vec<(usize, usize)>>], envs: &[Env<'_>], round
         }
         let pairs = teacher[b].get(round - 1).map(Vec::as_slice).unwrap_or_default();
         for (k, &(u, j)) in pairs.iter().enumerate().take(uavs) {
+            let reason = if u >= env.instance().num_uavs() {
+                Some(Infeasible::NoSuchUav { uav: u })
+            } else if j >= env.instance().num_nodes() {
+                Some(Infeasible::NoSuchNode { node: j })
+            } else {
+                None
+            };
+            if let Some(reason) = reason {
+                return Err(MdpError::Infeasible { round, reason });
+            }
             choices[b * uavs + k] = (u * nodes + j) as i64;
         }
     }
-    choices
+    Ok(choices)
 }
 
 async fn decode_with(
@@ -371,9 +405,10 @@ async fn decode_with(
         after_round();
         let (selection, forced) = match picker {
             Picker::Policy(selection) => (selection, None),
-            Picker::Teacher(teacher) => (Selection::Greedy, Some(teacher_choices(teacher, &envs, round, uavs, nodes))),
+            Picker::Teacher(teacher, order) => (Selection::Greedy, Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order))),
         };
-        let forced_tensor = forced.as_ref().map(|f| Tensor::<2, Int>::from_data(TensorData::new(f.clone(), [batch, uavs]), device));
+        let forced_tensor = forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
+        let forced = forced.map(|(choices, _)| choices);
         let picked = allocate(outputs.logits, feasible, selection, forced_tensor, &mut noise, inspect);
         log_probs = log_probs.add(picked.log_prob);
         // One read per round: the chosen pairs (exact as floats, being below 2^24), and
@@ -427,13 +462,13 @@ struct Picked {
 ///
 /// # Shapes
 /// - logits, feasible: `[batch, uavs, nodes]`
-/// - forced (a teacher's picks): `[batch, uavs]`, `-1` where nothing is picked
+/// - forced: a teacher's picks, see [`Forced`]
 /// - noise: the generator of [`Selection::SampleSeeded`], seeded from it on first use
 fn allocate(
     logits: Tensor<3>,
     feasible: Tensor<3, Bool>,
     selection: Selection,
-    forced: Option<Tensor<2, Int>>,
+    forced: Option<Forced>,
     noise: &mut Option<Rng>,
     inspect: bool,
 ) -> Picked {
@@ -448,29 +483,46 @@ fn allocate(
     for k in 0..uavs {
         let open_flat = open.clone().reshape([batch, uavs * nodes]);
         let any = open_flat.clone().any_dim(1);
-        let masked = flat_logits.clone().mask_fill(open_flat.bool_not(), MASKED);
+        let masked = flat_logits.clone().mask_fill(open_flat.clone().bool_not(), MASKED);
         let log_p = log_softmax(masked.clone(), 1);
         if inspect {
             first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
         }
-        let index = match &forced {
-            Some(forced) => forced.clone().slice([0..batch, k..k + 1]).clamp_min(0),
-            None => match selection {
-                Selection::Greedy => masked.detach().argmax(1),
-                Selection::Sample => {
-                    let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
-                    masked.detach().add(uniform.log().neg().log().neg()).argmax(1)
-                }
-                Selection::SampleSeeded(seed) => {
-                    let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
-                    let gumbel: Vec<f32> =
-                        (0..batch * uavs * nodes).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect();
-                    let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
-                    masked.detach().add(gumbel).argmax(1)
-                }
-            },
+        let (index, log_p, any) = match &forced {
+            Some(Forced::Sequence(forced)) => {
+                let index = forced.clone().slice([0..batch, k..k + 1]).clamp_min(0);
+                (index.clone(), log_p.gather(1, index), any)
+            }
+            Some(Forced::Set(teacher)) => {
+                // The pairs of the teacher's round still open: the pick is the network's
+                // favourite among them, and it scores the probability of all of them.
+                let remaining = open_flat.bool_and(teacher.clone());
+                let closed = remaining.clone().bool_not();
+                let index = masked.detach().mask_fill(closed.clone(), MASKED).argmax(1);
+                let candidates = log_p.mask_fill(closed, MASKED);
+                let top = candidates.clone().max_dim(1).detach();
+                let log_p_set = candidates.sub(top.clone()).exp().sum_dim(1).log().add(top);
+                (index, log_p_set, remaining.any_dim(1))
+            }
+            None => {
+                let index = match selection {
+                    Selection::Greedy => masked.detach().argmax(1),
+                    Selection::Sample => {
+                        let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
+                        masked.detach().add(uniform.log().neg().log().neg()).argmax(1)
+                    }
+                    Selection::SampleSeeded(seed) => {
+                        let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
+                        let gumbel: Vec<f32> =
+                            (0..batch * uavs * nodes).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect();
+                        let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
+                        masked.detach().add(gumbel).argmax(1)
+                    }
+                };
+                (index.clone(), log_p.gather(1, index), any)
+            }
         };
-        log_prob = log_prob.add(log_p.gather(1, index.clone()).mul(any.clone().float()));
+        log_prob = log_prob.add(log_p.mul(any.clone().float()));
         let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
         let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
         let row = one_hot(uav, uavs).reshape([batch, uavs, 1]).repeat_dim(2, nodes);
@@ -479,6 +531,34 @@ fn allocate(
         choices.push(index.mask_fill(any.bool_not(), -1));
     }
     Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
+}
+
+/// A teacher's picks for one round, as [`allocate`] follows them.
+enum Forced {
+    /// `[batch, uavs]`: flat `u * nodes + j` indices, picked in this order, `-1` where
+    /// nothing is picked ([`TeacherOrder::Trace`]).
+    Sequence(Tensor<2, Int>),
+    /// `[batch, uavs * nodes]`: the teacher's pairs, picked in the order the network
+    /// prefers ([`TeacherOrder::Policy`]).
+    Set(Tensor<2, Bool>),
+}
+
+impl Forced {
+    /// From the round's flat picks, `[batch * uavs]` with `-1` for none.
+    fn new(choices: &[i64], order: TeacherOrder, [batch, uavs, nodes]: [usize; 3], device: &Device) -> Self {
+        match order {
+            TeacherOrder::Trace => Forced::Sequence(Tensor::from_data(TensorData::new(choices.to_vec(), [batch, uavs]), device)),
+            TeacherOrder::Policy => {
+                let mut set = vec![false; batch * uavs * nodes];
+                for (k, &choice) in choices.iter().enumerate() {
+                    if choice >= 0 {
+                        set[(k / uavs) * uavs * nodes + choice as usize] = true;
+                    }
+                }
+                Forced::Set(Tensor::from_data(TensorData::new(set, [batch, uavs * nodes]), device))
+            }
+        }
+    }
 }
 
 /// `[batch]` indices below `classes` as `[batch, classes]` booleans. Not burn's
