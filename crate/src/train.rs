@@ -29,6 +29,7 @@ use serde::{Deserialize, Serialize};
 use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
+use crate::model::average::move_average;
 use crate::model::calibrate::calibrate_batch_norm;
 use crate::model::decode::{decode, decode_on_device, teacher_log_probs, transformed, DecodeError, Decoded, Selection, TeacherOrder};
 use crate::model::store::{self, StoreError};
@@ -134,6 +135,13 @@ pub struct TrainConfig {
     /// averages, as the paper's training leaves them.
     #[serde(default)]
     pub calibration_batches: usize,
+    /// Weight averaging beyond the paper: after every optimizer step a moving average of
+    /// the policy's weights moves `1 - average_decay` of the way towards them (see
+    /// [`crate::model::average`]), and at the end of each epoch the average, not the policy
+    /// itself, is calibrated, validated and may become the baseline and the model. Training
+    /// goes on from the policy. Between 0 and 1; default 0: no averaging, the paper's way.
+    #[serde(default)]
+    pub average_decay: f64,
     /// Where REINFORCE's episodes are decoded: `core`, the core's f64 MDP with one read of
     /// the picks per round, or `device`, the MDP on the device's tensors with one read of
     /// the done flags per round and the picks replayed through the core at the end (see
@@ -265,6 +273,9 @@ impl TrainConfig {
         if config.imitation_epochs > 0 && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
         }
+        if !(0.0..1.0).contains(&config.average_decay) {
+            return Err(TrainError::Config(format!("average_decay ({}) must be at least 0 and below 1", config.average_decay)));
+        }
         if !(config.learning_rate > 0.0 && config.learning_rate_decay > 0.0 && config.grad_clip_norm > 0.0) {
             return Err(TrainError::Config("learning_rate, learning_rate_decay and grad_clip_norm must be positive".into()));
         }
@@ -349,6 +360,9 @@ pub struct TrainState {
     pub policy: PolicyNetwork,
     pub baseline: PolicyNetwork,
     pub optimizer: ModuleOptimizer,
+    /// The moving average of the policy's weights, when the config averages them
+    /// (`average_decay`); without autodiff.
+    pub average: Option<PolicyNetwork>,
     /// The baseline's greedy completion rate on each validation instance.
     pub baseline_validation: Vec<f64>,
     /// Every epoch's record so far.
@@ -566,6 +580,7 @@ pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &D
     Ok(TrainState {
         epoch: 0,
         learning_rate: config.learning_rate,
+        average: (config.average_decay > 0.0).then(|| frozen_copy(&policy)),
         policy,
         baseline,
         optimizer: optimizer(config),
@@ -616,6 +631,9 @@ pub fn train(
             state.policy.visit(&mut norm);
             let norm = norm.sum.sqrt();
             state.policy = state.optimizer.step(state.learning_rate, state.policy, grads);
+            if let Some(average) = state.average.take() {
+                state.average = Some(move_average(average, &frozen_copy(&state.policy), 1.0 - config.average_decay));
+            }
             let n = instances.len();
             sampled_sum += r.iter().sum::<f64>();
             baseline_sum += rb.iter().sum::<f64>();
@@ -633,9 +651,11 @@ pub fn train(
                 seconds: observer.now() - started,
             });
         }
+        // The network this epoch offers as the model: the policy, or its weight average.
+        let offered = state.average.as_ref().unwrap_or(&state.policy);
         let evaluated = match &calibration {
-            Some(batches) => calibrate_batch_norm(&state.policy, &policy_config, batches, &training)?,
-            None => frozen_copy(&state.policy),
+            Some(batches) => calibrate_batch_norm(offered, &policy_config, batches, &training)?,
+            None => frozen_copy(offered),
         };
         let policy_validation = greedy_rates(&evaluated, &policy_config, &validation, config.batch_size, &inference)?;
         let p_value = paired_t_test_greater(&policy_validation, &state.baseline_validation);
@@ -880,6 +900,9 @@ struct CheckpointHeader {
     history: Vec<EpochRecord>,
     /// Byte lengths of the policy, baseline and optimizer blobs that follow.
     lengths: [usize; 3],
+    /// The byte length of the weight average's blob, after those, when there is one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    average_length: Option<usize>,
 }
 
 const CHECKPOINT_FORMAT: &str = "c2t-checkpoint/1";
@@ -892,6 +915,7 @@ pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<
     let policy = store::to_bytes(&policy_config, &frozen_copy(&state.policy), BTreeMap::new())?;
     let baseline = store::to_bytes(&policy_config, &state.baseline, BTreeMap::new())?;
     let optimizer = state.optimizer.into_bytes().map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    let average = state.average.as_ref().map(|average| store::to_bytes(&policy_config, average, BTreeMap::new())).transpose()?;
     let header = CheckpointHeader {
         format: CHECKPOINT_FORMAT.into(),
         config: config.clone(),
@@ -900,6 +924,7 @@ pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<
         baseline_validation: state.baseline_validation.clone(),
         history: state.history.clone(),
         lengths: [policy.len(), baseline.len(), optimizer.len()],
+        average_length: average.as_ref().map(Vec::len),
     };
     let header = serde_json::to_vec(&header).map_err(|e| TrainError::Checkpoint(e.to_string()))?;
     let mut bytes = (header.len() as u32).to_le_bytes().to_vec();
@@ -907,6 +932,9 @@ pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<
     bytes.extend_from_slice(&policy);
     bytes.extend_from_slice(&baseline);
     bytes.extend_from_slice(&optimizer);
+    if let Some(average) = &average {
+        bytes.extend_from_slice(average);
+    }
     Ok(bytes)
 }
 
@@ -921,17 +949,24 @@ pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState
         return Err(bad("not a c2t checkpoint"));
     }
     let [a, b, c] = header.lengths;
-    if rest.len() != a + b + c {
+    let d = header.average_length.unwrap_or(0);
+    if rest.len() != a + b + c + d {
         return Err(bad("the blobs do not match their recorded lengths"));
+    }
+    if header.average_length.is_some() != (header.config.average_decay > 0.0) {
+        return Err(bad("the weight average does not match the config's average_decay"));
     }
     let training = device.clone().autodiff();
     let (_, policy) = store::from_bytes(&rest[..a], &training)?;
     let (_, baseline) = store::from_bytes(&rest[a..a + b], &device.clone().without_autodiff())?;
     let optimizer = optimizer(&header.config)
-        .from_bytes(Bytes::from_bytes_vec(rest[a + b..].to_vec()))
+        .from_bytes(Bytes::from_bytes_vec(rest[a + b..a + b + c].to_vec()))
         .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
+    let inference = device.clone().without_autodiff();
+    let average = header.average_length.map(|_| store::from_bytes(&rest[a + b + c..], &inference)).transpose()?.map(|(_, network)| network);
     let state = TrainState {
         epoch: header.epoch,
+        average,
         learning_rate: header.learning_rate,
         policy,
         baseline,
@@ -1066,6 +1101,19 @@ range = 1.8
         assert!(loss_set < loss_trace, "set {loss_set}, trace order {loss_trace}");
         let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"random\"")).unwrap_err().to_string();
         assert!(bad.contains("unknown variant `random`"), "{bad}");
+    }
+
+    /// Weight averaging is off unless asked for, and a decay outside [0, 1) is refused.
+    #[test]
+    fn weight_averaging_is_configured_with_a_decay_below_one() {
+        let plain = TrainConfig::from_toml(CONFIG).unwrap();
+        assert!(initial_state(&plain, &Device::flex()).unwrap().average.is_none());
+        let averaged = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "average_decay = 0.99")).unwrap();
+        assert!(initial_state(&averaged, &Device::flex()).unwrap().average.is_some());
+        for bad in ["1.0", "-0.5"] {
+            let error = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("average_decay = {bad}"))).unwrap_err().to_string();
+            assert!(error.contains("average_decay") && error.contains("below 1"), "{error}");
+        }
     }
 
     /// Shared-baseline advantages are each reward minus its group's mean, so they sum to

@@ -339,6 +339,37 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
     }
 }
 
+/// The weight average moves each tensor, running statistics included, the given
+/// fraction of the way towards the current network's tensor in the same place, also when
+/// the two were loaded separately (and so have different parameter ids), and leaves alone
+/// tensors whose counterparts have other shapes.
+#[test]
+fn a_weight_average_moves_each_tensor_towards_the_current_one() {
+    struct Double;
+    impl burn::module::ModuleMapper for Double {
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            param.map(|tensor| tensor.mul_scalar(2.0))
+        }
+    }
+    let (config, network) = small(Variant::C2tJa);
+    let doubled = network.valid().map(&mut Double);
+    let moved = c2t::model::average::move_average(network.valid(), &doubled, 0.25);
+    let (start, end) = (float_tensors(&network), float_tensors(&moved));
+    assert_eq!(start.len(), end.len());
+    for (a, b) in start.iter().zip(&end) {
+        for (x, y) in a.iter().zip(b) {
+            assert!((x * 1.25 - y).abs() <= 1e-5 * x.abs().max(1.0), "{x} moved to {y}");
+        }
+    }
+    let saved = to_bytes(&config, &doubled, Default::default()).unwrap();
+    let (_, loaded) = from_bytes(&saved, &device()).unwrap();
+    assert_eq!(float_tensors(&c2t::model::average::move_average(network.valid(), &loaded, 0.25)), end);
+    let wider = PolicyConfig { d_model: config.d_model * 2, d_ff: config.d_ff * 2, ..config.clone() };
+    let stranger = wider.init(&device()).unwrap();
+    let kept = float_tensors(&c2t::model::average::move_average(network.valid(), &stranger, 0.5));
+    assert!(kept.iter().zip(&start).any(|(a, b)| a == b), "tensors of other shapes are kept");
+}
+
 /// Every float tensor of a module (parameters and running statistics), in visiting order.
 fn float_tensors(network: &PolicyNetwork) -> Vec<Vec<f32>> {
     struct Collect(Vec<Vec<f32>>);

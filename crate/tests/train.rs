@@ -72,21 +72,26 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
     let device = Device::flex();
     let checkpoint = std::fs::read(out.join("checkpoint.c2tckpt")).unwrap();
     let (config, state) = c2t::train::restore(&checkpoint, &device).unwrap();
-    let policy = state.policy.fork(&device);
     let instances: Vec<Instance> =
         (0..4).map(|i| generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 99, i).unwrap()).collect();
     let refs: Vec<&Instance> = instances.iter().collect();
-    let decoded = decode(&policy, &config.policy_config().unwrap(), &refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap();
-    let plans = decoded.rollouts.iter().map(|r| r.plan.clone()).collect();
-    (history, plans, decoded.log_probs.try_into_vec_as().unwrap())
+    let (mut plans, mut log_probs) = (Vec::new(), Vec::new());
+    for network in [Some(state.policy.fork(&device)), state.average] {
+        let Some(network) = network else { continue };
+        let decoded = decode(&network, &config.policy_config().unwrap(), &refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap();
+        plans.extend(decoded.rollouts.iter().map(|r| r.plan.clone()));
+        log_probs.extend(decoded.log_probs.try_into_vec_as::<f32>().unwrap());
+    }
+    (history, plans, log_probs)
 }
 
 #[test]
 fn a_run_killed_mid_epoch_and_resumed_matches_an_uninterrupted_one() {
     let dir = scratch("kill");
     let config = dir.join("config.toml");
-    // Two data-parallel workers: their threads must not make the run depend on timing.
-    std::fs::write(&config, CONFIG.replace("teacher_iterations = 20", "teacher_iterations = 20\nworkers = 2")).unwrap();
+    // Two data-parallel workers: their threads must not make the run depend on timing. The
+    // weight average is part of the state a resumed run must restore.
+    std::fs::write(&config, CONFIG.replace("teacher_iterations = 20", "teacher_iterations = 20\nworkers = 2\naverage_decay = 0.9")).unwrap();
 
     let whole = dir.join("whole");
     assert!(train(&whole, &config, false).wait().unwrap().success());
@@ -104,6 +109,9 @@ fn a_run_killed_mid_epoch_and_resumed_matches_an_uninterrupted_one() {
     let resumed = train(&broken, &config, true).wait().unwrap();
     assert!(resumed.success());
 
+    let (history, plans, _) = outcome(&whole);
+    assert_eq!(plans.len(), 8, "the policy's plans and the weight average's");
+    assert!(history.iter().all(|record| record["validation_atcr"].is_number()));
     assert_eq!(outcome(&whole), outcome(&broken));
     let model = std::fs::read(broken.join("model.c2t")).unwrap();
     assert!(from_bytes(&model, &Device::flex()).is_ok());

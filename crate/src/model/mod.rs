@@ -12,9 +12,11 @@
 //! - [`store`]: saving and loading a model with its configuration.
 //! - [`tensor_env`]: the MDP for a whole batch on tensors, for decoding on the device.
 //! - [`calibrate`]: BatchNorm statistics for inference, recomputed as plain means.
+//! - [`average`]: a moving average of a network's weights over training steps.
 //! - [`backend`]: the device of a native run (the CPU, or a GPU through wgpu).
 
 pub mod attention;
+pub mod average;
 pub mod backend;
 pub mod calibrate;
 pub mod decode;
