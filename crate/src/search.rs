@@ -12,6 +12,10 @@
 //! insertion of every unvisited task that fits. The candidate is accepted by simulated
 //! annealing on `reward - 1e-3 * distance` (more tasks first, then shorter routes); the
 //! best solution seen is kept. Deterministic for a seed under an iteration limit.
+//!
+//! [`improve_after`] keeps the first rounds of its start as they are and searches only
+//! the rest: the teacher that takes over an episode part-way, for imitation on the states
+//! a policy reaches itself (see `TeacherStart::PolicyPrefix` in `train`).
 
 use crate::instance::{Instance, BASE, RANGE_TOLERANCE};
 use crate::plan::Plan;
@@ -43,6 +47,10 @@ struct Solution {
     /// `place[t] = Some((route, position))` for visited tasks.
     place: Vec<Option<(usize, usize)>>,
     lengths: Vec<f64>,
+    /// `fixed[r]`: how many leading tasks of route `r` no move may touch (the kept rounds).
+    fixed: Vec<usize>,
+    /// `closed[r]`: route `r`'s UAV went home within the kept rounds, so nothing joins it.
+    closed: Vec<bool>,
 }
 
 /// How many nearest tasks the exchange and relocate moves consider for each task.
@@ -55,9 +63,31 @@ const DISTANCE_WEIGHT: f64 = 1e-3;
 
 impl Solution {
     fn from_routes(instance: &Instance, routes: Vec<Vec<usize>>) -> Self {
-        let mut solution = Self { place: vec![None; instance.num_nodes()], lengths: vec![0.0; routes.len()], routes };
+        let count = routes.len();
+        let mut solution =
+            Self { place: vec![None; instance.num_nodes()], lengths: vec![0.0; count], routes, fixed: vec![0; count], closed: vec![false; count] };
         solution.reindex(instance);
         solution
+    }
+
+    /// Keeps the first `rounds` rounds as they are. A route of `m` tasks goes home in round
+    /// `m + 1`, so one shorter than `rounds` is closed, and the others keep their first
+    /// `rounds` tasks.
+    fn keep_rounds(&mut self, rounds: usize) {
+        for (r, route) in self.routes.iter().enumerate() {
+            self.fixed[r] = route.len().min(rounds);
+            self.closed[r] = route.len() < rounds;
+        }
+    }
+
+    /// Whether a move may take `task` out of its place: visited, and after the kept rounds.
+    fn is_movable(&self, task: usize) -> bool {
+        self.place[task].is_some_and(|(r, p)| p >= self.fixed[r])
+    }
+
+    /// The visited tasks that moves may touch, in route order.
+    fn movable(&self) -> Vec<usize> {
+        self.routes.iter().enumerate().flat_map(|(r, route)| route[self.fixed[r]..].iter().copied()).collect()
     }
 
     fn reindex(&mut self, instance: &Instance) {
@@ -152,6 +182,8 @@ impl Solution {
             if doomed[t] || self.place[t].is_none() {
                 continue;
             }
+            // A kept task's dependents are in later rounds, which are never kept before it.
+            debug_assert!(self.is_movable(t), "task {t} is in a kept round");
             doomed[t] = true;
             stack.extend(instance.successors(t).iter().copied().filter(|&d| self.place[d].is_some()));
         }
@@ -184,8 +216,8 @@ impl Solution {
     /// Every feasible insertion of `task`, as `(cost, route, position)`.
     fn insertions(&self, instance: &Instance, task: usize) -> Vec<(f64, usize, usize)> {
         let mut options = Vec::new();
-        for route in 0..self.routes.len() {
-            for position in 0..=self.routes[route].len() {
+        for route in (0..self.routes.len()).filter(|&r| !self.closed[r]) {
+            for position in self.fixed[route]..=self.routes[route].len() {
                 if let Some(cost) = self.insertion_cost(instance, task, route, position) {
                     options.push((cost, route, position));
                 }
@@ -226,6 +258,8 @@ impl Solution {
         }
     }
 
+    /// Every visited task, kept or not; the tests' view of what a move kept.
+    #[cfg(test)]
     fn visited(&self) -> Vec<usize> {
         self.routes.iter().flatten().copied().collect()
     }
@@ -274,7 +308,7 @@ impl Solution {
     fn two_opt(&mut self, instance: &Instance, route: usize) -> bool {
         let nodes = self.routes[route].clone();
         let at = |p: isize| if p < 0 || p as usize >= nodes.len() { BASE } else { nodes[p as usize] };
-        for i in 0..nodes.len() {
+        for i in self.fixed[route]..nodes.len() {
             for j in i + 1..nodes.len() {
                 let (before, first, last, after) = (at(i as isize - 1), nodes[i], nodes[j], at(j as isize + 1));
                 let delta = instance.distance(before, last) + instance.distance(first, after)
@@ -300,10 +334,10 @@ impl Solution {
     /// another route (each keeping the other's position, so no other round moves) that
     /// shortens the two routes together.
     fn exchange(&mut self, instance: &Instance, neighbours: &[Vec<usize>]) -> bool {
-        for a in self.visited() {
+        for a in self.movable() {
             for &b in &neighbours[a] {
                 let (Some((ra, pa)), Some((rb, pb))) = (self.place[a], self.place[b]) else { continue };
-                if ra == rb {
+                if ra == rb || !self.is_movable(b) {
                     continue;
                 }
                 let delta = |route: usize, position: usize, old: usize, new: usize| {
@@ -339,16 +373,16 @@ impl Solution {
     /// arrives, with the whole plan checked afterwards (the tasks after it in its old route
     /// move a round earlier, those in the new one a round later).
     fn relocate(&mut self, instance: &Instance, neighbours: &[Vec<usize>]) -> bool {
-        for task in self.visited() {
+        for task in self.movable() {
             let (from, position) = self.place[task].expect("visited");
             let (before, after) = self.around(from, position);
             let saving = detour(instance, before, task, after);
             for &near in &neighbours[task] {
                 let Some((to, near_position)) = self.place[near] else { continue };
-                if to == from {
+                if to == from || self.closed[to] {
                     continue;
                 }
-                for slot in [near_position, near_position + 1] {
+                for slot in [near_position, near_position + 1].into_iter().filter(|&slot| slot >= self.fixed[to]) {
                     let (a, b) = self.gap(to, slot);
                     let cost = detour(instance, a, task, b);
                     if cost >= saving - 1e-12 || self.lengths[to] + cost > instance.uavs()[to].range + RANGE_TOLERANCE {
@@ -403,7 +437,7 @@ fn route_length(instance: &Instance, route: impl IntoIterator<Item = usize>) -> 
 
 /// The tasks a destroy step removes.
 fn destroy(instance: &Instance, solution: &Solution, options: &SearchOptions, rng: &mut Rng) -> Vec<usize> {
-    let visited = solution.visited();
+    let visited = solution.movable();
     if visited.is_empty() {
         return Vec::new();
     }
@@ -445,7 +479,7 @@ fn destroy(instance: &Instance, solution: &Solution, options: &SearchOptions, rn
             let mut i = 0;
             while i < chain.len() && chain.len() < count {
                 let prerequisites: Vec<usize> = instance.prerequisites(chain[i]).to_vec();
-                chain.extend(prerequisites.into_iter().filter(|p| solution.place[*p].is_some()));
+                chain.extend(prerequisites.into_iter().filter(|&p| solution.is_movable(p)));
                 i += 1;
             }
             chain
@@ -471,11 +505,29 @@ pub fn improve(
     options: &SearchOptions,
     keep_going: &mut dyn FnMut(SearchProgress) -> bool,
 ) -> Plan {
+    improve_after(instance, start, 0, options, keep_going)
+}
+
+/// As [`improve`], but the first `kept_rounds` rounds of `start` stay as they are: each
+/// route keeps its first `kept_rounds` tasks, a UAV that went home within them stays home,
+/// and only what comes after is searched. The result is the teacher's completion of an
+/// episode someone else began. An invalid `start` is replaced by empty routes, and then
+/// nothing is kept.
+pub fn improve_after(
+    instance: &Instance,
+    start: &Plan,
+    kept_rounds: usize,
+    options: &SearchOptions,
+    keep_going: &mut dyn FnMut(SearchProgress) -> bool,
+) -> Plan {
     let mut rng = Rng::seed_from(options.seed);
     let valid_start = crate::validate::validate(instance, start).is_valid();
     let routes = if valid_start { start.routes.clone() } else { vec![Vec::new(); instance.num_uavs()] };
     let neighbours = nearest_tasks(instance, NEIGHBOURS);
     let mut current = Solution::from_routes(instance, routes);
+    if valid_start {
+        current.keep_rounds(kept_rounds);
+    }
     current.repair(instance, false, &mut rng);
     if current.polish(instance, &neighbours, POLISH_PASSES) {
         current.repair(instance, false, &mut rng);
@@ -580,6 +632,37 @@ mod tests {
         while solution.two_opt(&bound, 0) {}
         assert!(solution.is_feasible(&bound));
         assert!(solution.round(2) < solution.round(3));
+    }
+
+    /// Whatever the number of kept rounds, the kept part of the start is untouched (each
+    /// route's first tasks, and a UAV that went home stays home), the plan stays valid and
+    /// never trails its start, and with nothing kept it is the plain search.
+    #[test]
+    fn a_search_after_kept_rounds_leaves_them_as_they_were() {
+        let mut improved = 0;
+        for k in 0..8u64 {
+            let structure = Structure::ALL[k as usize % 4];
+            let instance = generate(&GeneratorConfig::new(structure, 30 + 5 * k as usize, 3, 1.6), 23, k).unwrap();
+            let start = rollout(&instance, EnvOptions::default(), &mut crate::policy::RandomPolicy::new(k)).unwrap();
+            let longest = start.plan.routes.iter().map(Vec::len).max().unwrap();
+            let options = SearchOptions { iterations: 150, seed: k, ..SearchOptions::default() };
+            assert_eq!(improve_after(&instance, &start.plan, 0, &options, &mut |_| true), improve(&instance, &start.plan, &options, &mut |_| true));
+            for kept in [1, longest / 2, longest + 1] {
+                let plan = improve_after(&instance, &start.plan, kept, &options, &mut |_| true);
+                let report = validate(&instance, &plan);
+                assert!(report.is_valid(), "{structure:?} kept {kept}: {:?}", report.violations);
+                assert!(report.metrics.reward >= start.reward);
+                for (before, after) in start.plan.routes.iter().zip(&plan.routes) {
+                    let fixed = before.len().min(kept);
+                    assert_eq!(before[..fixed], after[..fixed], "{structure:?} kept {kept}");
+                    if before.len() < kept {
+                        assert_eq!(before, after, "{structure:?} kept {kept}: a UAV home within the kept rounds stays home");
+                    }
+                }
+                improved += (report.metrics.reward > start.reward) as usize;
+            }
+        }
+        assert!(improved > 0, "the random policy's episodes leave the search something to complete");
     }
 
     #[test]

@@ -31,11 +31,11 @@ use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::average::move_average;
 use crate::model::calibrate::calibrate_batch_norm;
-use crate::model::decode::{decode, decode_on_device, teacher_log_probs, transformed, DecodeError, Decoded, Selection, TeacherOrder};
+use crate::model::decode::{decode, decode_on_device, teacher_log_probs_after, transformed, DecodeError, Decoded, Selection, TeacherOrder};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
-use crate::rng::derive_seed;
-use crate::search::{improve, SearchOptions};
+use crate::rng::{derive_seed, Rng};
+use crate::search::{improve_after, SearchOptions};
 use crate::stats::student_t_cdf;
 
 /// One kind of training instance in the data mix.
@@ -100,7 +100,11 @@ pub struct TrainConfig {
     /// heuristic's plan (the default), or `policy`, the policy's own greedy plan, so that
     /// the teacher corrects the policy's plans rather than showing it someone else's (an
     /// expert-iteration step: the teacher is never worse than the policy's own plan, and
-    /// its trajectories stay near the states the policy visits).
+    /// its trajectories stay near the states the policy visits), or `policy-prefix`, the
+    /// teacher takes over the policy's greedy episode after a random number of its rounds
+    /// (uniform from none to all but the last) and only the teacher's rounds are scored, so
+    /// that the network learns the teacher's moves in states its own moves lead to, with its
+    /// own moves as the history the decoder attends over (a DAgger-style relabelling).
     #[serde(default)]
     pub teacher_start: TeacherStart,
     /// How a teacher's round is scored in the imitation epochs: `trace`, its pairs in UAV
@@ -167,6 +171,8 @@ pub enum TeacherStart {
     #[default]
     Greedy,
     Policy,
+    #[serde(rename = "policy-prefix")]
+    PolicyPrefix,
 }
 
 /// The REINFORCE baseline; see [`TrainConfig::baseline`].
@@ -847,7 +853,8 @@ impl ModuleVisitor for GradSum {
 
 /// The imitation loss of a batch: the mean negative log-probability of the teacher's
 /// plans (the search from the greedy heuristic's or the policy's greedy plan, seeded per
-/// batch). Also returns the teacher's and the starting plans' completion rates.
+/// batch; under `policy-prefix` only the rounds after the policy's kept ones). Also returns
+/// the teacher's and the starting plans' completion rates.
 fn imitation_loss(
     config: &TrainConfig,
     policy: &PolicyNetwork,
@@ -864,24 +871,32 @@ fn imitation_loss(
             .iter()
             .map(|instance| crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from))
             .collect::<Result<_, _>>()?,
-        TeacherStart::Policy => {
+        TeacherStart::Policy | TeacherStart::PolicyPrefix => {
             let inference = training.clone().without_autodiff();
             decode(&policy.valid(), policy_config, &refs, options, Selection::Greedy, false, &inference)?.rollouts
         }
     };
     let mut teachers = Vec::with_capacity(instances.len());
     let mut greedy_rewards = Vec::with_capacity(instances.len());
+    let mut kept_rounds = Vec::with_capacity(instances.len());
     for (i, (instance, start)) in instances.iter().zip(&starts).enumerate() {
-        let search = SearchOptions { iterations: config.teacher_iterations, seed: derive_seed(batch_seed, (offset + i) as u64), ..Default::default() };
-        teachers.push(improve(instance, &start.plan, &search, &mut |_| true));
+        let seed = derive_seed(batch_seed, (offset + i) as u64);
+        let search = SearchOptions { iterations: config.teacher_iterations, seed, ..Default::default() };
+        // Its own stream, so that the plain teacher's searches stay seeded as before.
+        let kept = match config.teacher_start {
+            TeacherStart::PolicyPrefix => Rng::seed_from(derive_seed(seed, 1)).below(start.trace.rounds.len().max(1)),
+            TeacherStart::Greedy | TeacherStart::Policy => 0,
+        };
+        teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
         greedy_rewards.push(start.reward);
+        kept_rounds.push(kept);
     }
     let mut traces = Vec::with_capacity(instances.len());
     for (instance, plan) in instances.iter().zip(&teachers) {
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let log_probs = teacher_log_probs(policy, policy_config, &refs, &traces, config.teacher_order, training)?;
+    let log_probs = teacher_log_probs_after(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
     Ok((
         log_probs.neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
@@ -1062,21 +1077,26 @@ range = 1.8
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0")).unwrap_err().to_string().contains("workers must be at least 1"));
     }
 
-    /// Started from the policy's own greedy plans, the teacher is never worse than them.
+    /// Started from the policy's own greedy plans, whole or after some of their rounds,
+    /// the teacher is never worse than them.
     #[test]
     fn a_teacher_started_from_the_policy_never_trails_the_policy() {
-        let config = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"policy\"")).unwrap();
-        assert_eq!(config.teacher_start, TeacherStart::Policy);
-        let device = Device::flex();
-        let state = initial_state(&config, &device).unwrap();
-        let policy_config = config.policy_config().unwrap();
-        let instances = training_batch(&config, 1, 0).unwrap();
-        // Before the imitation step: its forward pass in training mode moves the policy's
-        // BatchNorm running statistics, which greedy decoding uses.
-        let own = greedy_rates(&frozen_copy(&state.policy), &policy_config, &instances, 6, &device).unwrap();
-        let (_, teacher, start) = imitation_loss(&config, &state.policy, &policy_config, &instances, 0, 9, &device.clone().autodiff()).unwrap();
-        assert_eq!(start, own);
-        assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{teacher:?} against {start:?}");
+        for (name, start) in [("policy", TeacherStart::Policy), ("policy-prefix", TeacherStart::PolicyPrefix)] {
+            let config = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("teacher_start = \"{name}\""))).unwrap();
+            assert_eq!(config.teacher_start, start);
+            let device = Device::flex();
+            let state = initial_state(&config, &device).unwrap();
+            let policy_config = config.policy_config().unwrap();
+            let instances = training_batch(&config, 1, 0).unwrap();
+            // Before the imitation step: its forward pass in training mode moves the policy's
+            // BatchNorm running statistics, which greedy decoding uses.
+            let own = greedy_rates(&frozen_copy(&state.policy), &policy_config, &instances, 6, &device).unwrap();
+            let (loss, teacher, start) = imitation_loss(&config, &state.policy, &policy_config, &instances, 0, 9, &device.clone().autodiff()).unwrap();
+            assert_eq!(start, own, "{name}");
+            assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{name}: {teacher:?} against {start:?}");
+            let loss: f32 = loss.into_scalar();
+            assert!(loss.is_finite() && loss > 0.0, "{name}: loss {loss}");
+        }
         let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
         assert!(bad.contains("unknown variant `oracle`"), "{bad}");
     }

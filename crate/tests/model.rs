@@ -5,7 +5,7 @@ use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::calibrate_batch_norm;
-use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, transformed, InferenceOptions, Selection, TeacherOrder};
+use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, transformed, InferenceOptions, Selection, TeacherOrder};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -297,6 +297,36 @@ fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
         assert!(set[b] > sequence[b] + 1e-3, "instance {b}: the set scores {}, one of its orders {}", set[b], sequence[b]);
     }
     assert!(sequence.iter().zip(&sequence_reversed).any(|(a, b)| (a - b).abs() > 1e-3), "{sequence:?} against {sequence_reversed:?}");
+}
+
+/// Rounds replayed before a teacher takes over are not scored: with none replayed the
+/// score is the whole teacher's, each round replayed takes that round's (negative) score
+/// away, and with every round replayed nothing is left.
+#[test]
+fn replayed_rounds_are_not_scored() {
+    let (config, network) = small(Variant::C2tJa);
+    let batch = instances(3, 14, 3);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
+    let whole = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Policy, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+    let longest = traces.iter().map(|t| t.rounds.len()).max().unwrap();
+    let mut previous = vec![f32::NEG_INFINITY; batch.len()];
+    for replayed in 0..=longest {
+        let unscored = vec![replayed; batch.len()];
+        let score = teacher_log_probs_after(&network, &config, &refs, &traces, &unscored, TeacherOrder::Policy, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+        for b in 0..batch.len() {
+            if replayed == 0 {
+                assert!((score[b] - whole[b]).abs() <= 1e-5 * whole[b].abs().max(1.0), "instance {b}: {} against {}", score[b], whole[b]);
+            }
+            assert!(score[b] <= 0.0 && score[b] >= previous[b] - 1e-4, "instance {b}, {replayed} replayed: {} after {}", score[b], previous[b]);
+            if replayed >= traces[b].rounds.len() {
+                assert_eq!(score[b], 0.0, "instance {b}: every round replayed");
+            }
+        }
+        previous = score;
+    }
+    assert!(whole.iter().all(|&w| w < -1e-3), "a random network is unsure of its own greedy picks: {whole:?}");
 }
 
 /// A few gradient steps on a teacher's plans make them more likely, and an invalid

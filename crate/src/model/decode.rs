@@ -312,9 +312,24 @@ pub fn teacher_log_probs(
     order: TeacherOrder,
     device: &Device,
 ) -> Result<Tensor<1>, DecodeError> {
+    teacher_log_probs_after(network, config, instances, teachers, &vec![0; teachers.len()], order, device)
+}
+
+/// As [`teacher_log_probs`], but the first `unscored[b]` rounds of teacher `b` are only
+/// replayed, not scored: the rounds someone else played before the teacher took over the
+/// episode. The network still sees them, as the history it decodes the teacher's rounds in.
+pub fn teacher_log_probs_after(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    teachers: &[Trace],
+    unscored: &[usize],
+    order: TeacherOrder,
+    device: &Device,
+) -> Result<Tensor<1>, DecodeError> {
     let rounds: Vec<Vec<Vec<(usize, usize)>>> =
         teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
-    let picker = Picker::Teacher(&rounds, order);
+    let picker = Picker::Teacher(&rounds, unscored, order);
     let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
     Ok(decoded.log_probs)
 }
@@ -325,8 +340,8 @@ enum Picker<'a> {
     /// By the network, greedily or by sampling.
     Policy(Selection),
     /// As the teacher did: `teacher[b][r]` holds round `r + 1`'s `(uav, node)` pairs of
-    /// instance `b`, scored in the given order.
-    Teacher(&'a [Vec<Vec<(usize, usize)>>], TeacherOrder),
+    /// instance `b`, scored in the given order from round `unscored[b] + 1` on.
+    Teacher(&'a [Vec<Vec<(usize, usize)>>], &'a [usize], TeacherOrder),
 }
 
 /// The teacher's flat picks of a round, `[batch * uavs]`, `-1` where nothing is picked.
@@ -403,14 +418,22 @@ async fn decode_with(
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded, inputs);
         after_round();
-        let (selection, forced) = match picker {
-            Picker::Policy(selection) => (selection, None),
-            Picker::Teacher(teacher, order) => (Selection::Greedy, Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order))),
+        let (selection, forced, replayed) = match picker {
+            Picker::Policy(selection) => (selection, None, None),
+            Picker::Teacher(teacher, unscored, order) => {
+                let replayed: Vec<bool> = (0..batch).map(|b| round <= unscored.get(b).copied().unwrap_or(0)).collect();
+                (Selection::Greedy, Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order)), replayed.contains(&true).then_some(replayed))
+            }
         };
         let forced_tensor = forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
         let forced = forced.map(|(choices, _)| choices);
         let picked = allocate(outputs.logits, feasible, selection, forced_tensor, &mut noise, inspect);
-        log_probs = log_probs.add(picked.log_prob);
+        // Filled rather than multiplied by zero, so that a replayed pick the network finds
+        // impossible (-inf) cannot turn the sum into NaN.
+        log_probs = log_probs.add(match replayed {
+            Some(replayed) => picked.log_prob.mask_fill(Tensor::<1, Bool>::from_data(TensorData::new(replayed, [batch]), device), 0.0),
+            None => picked.log_prob,
+        });
         // One read per round: the chosen pairs (exact as floats, being below 2^24), and
         // what is inspected of the first instance. A teacher's pairs are known already.
         let mut reads = Reads::default();
