@@ -871,9 +871,13 @@ fn imitation_loss(
             .iter()
             .map(|instance| crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from))
             .collect::<Result<_, _>>()?,
+        // Decoded on the training device, so that BatchNorm normalizes with the batch's own
+        // statistics as in the loss's pass. In the middle of training the running
+        // statistics are those of the last rounds decoded (see `model::calibrate`): greedy
+        // decoding with them completed about 10 points fewer tasks than the calibrated
+        // policy, and the teacher would have corrected episodes the policy never plays.
         TeacherStart::Policy | TeacherStart::PolicyPrefix => {
-            let inference = training.clone().without_autodiff();
-            decode(&policy.valid(), policy_config, &refs, options, Selection::Greedy, false, &inference)?.rollouts
+            decode(policy, policy_config, &refs, options, Selection::Greedy, false, training)?.rollouts
         }
     };
     let mut teachers = Vec::with_capacity(instances.len());
@@ -1088,10 +1092,13 @@ range = 1.8
             let state = initial_state(&config, &device).unwrap();
             let policy_config = config.policy_config().unwrap();
             let instances = training_batch(&config, 1, 0).unwrap();
-            // Before the imitation step: its forward pass in training mode moves the policy's
-            // BatchNorm running statistics, which greedy decoding uses.
-            let own = greedy_rates(&frozen_copy(&state.policy), &policy_config, &instances, 6, &device).unwrap();
-            let (loss, teacher, start) = imitation_loss(&config, &state.policy, &policy_config, &instances, 0, 9, &device.clone().autodiff()).unwrap();
+            // The policy's greedy plans with batch statistics, as in training.
+            let autodiff = device.clone().autodiff();
+            let refs: Vec<&Instance> = instances.iter().collect();
+            let policy = state.policy.valid().train();
+            let decoded = decode(&policy, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff).unwrap();
+            let own = completion_rates(&instances, decoded.rollouts.iter().map(|r| r.reward));
+            let (loss, teacher, start) = imitation_loss(&config, &policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
             assert_eq!(start, own, "{name}");
             assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{name}: {teacher:?} against {start:?}");
             let loss: f32 = loss.into_scalar();
