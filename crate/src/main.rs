@@ -140,6 +140,10 @@ struct CalibrateArgs {
     /// Number of calibration batches.
     #[arg(long, default_value_t = 16)]
     batches: usize,
+    /// Also keep the decoder's statistics round by round (see `RoundNorm`): each round
+    /// is normalized at inference as training normalizes it, with that round's statistics.
+    #[arg(long)]
+    by_round: bool,
     /// Where to write the calibrated model (may be `--model` itself).
     #[arg(long)]
     out: PathBuf,
@@ -763,7 +767,7 @@ fn run_calibrate(args: CalibrateArgs) -> Outcome {
     let bytes = std::fs::read(&args.model).map_err(|e| Failure(format!("{}: {e}", args.model.display())))?;
     let config = c2t::train::TrainConfig::from_toml(&read_input(&args.config.to_string_lossy())?)
         .map_err(|e| Failure(format!("{}: {e}", args.config.display())))?;
-    let calibrated = c2t::train::calibrate_model(&bytes, &config, args.batches, &compute_device()?)
+    let calibrated = c2t::train::calibrate_model(&bytes, &config, args.batches, args.by_round, &compute_device()?)
         .map_err(|e| Failure(format!("{}: {e}", args.model.display())))?;
     write_atomic(&args.out, calibrated)?;
     eprintln!("calibrated {} on {} batches; wrote {}", args.model.display(), args.batches, args.out.display());

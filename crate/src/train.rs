@@ -30,7 +30,7 @@ use crate::generator::{generate, GeneratorConfig, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::average::move_average;
-use crate::model::calibrate::calibrate_batch_norm;
+use crate::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use crate::model::decode::{decode, decode_on_device, teacher_log_probs_after, transformed, DecodeError, Decoded, Selection, TeacherOrder};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -487,17 +487,26 @@ pub fn calibration_batches(config: &TrainConfig, count: usize) -> Result<Vec<Vec
 
 /// A model file with its BatchNorm statistics calibrated on `batches` batches of the
 /// config's data mix ([`calibration_batches`]); the weights and the configuration are the
-/// file's, and the header's metadata records the calibration.
-pub fn calibrate_model(bytes: &[u8], config: &TrainConfig, batches: usize, device: &Device) -> Result<Vec<u8>, TrainError> {
+/// file's (`by_round` sets the configuration's `round_statistics`: the decoder then keeps
+/// each round's statistics, see [`calibrate_batch_norm_by_round`]), and the header's
+/// metadata records the calibration.
+pub fn calibrate_model(bytes: &[u8], config: &TrainConfig, batches: usize, by_round: bool, device: &Device) -> Result<Vec<u8>, TrainError> {
     if batches == 0 {
         return Err(TrainError::Config("calibration needs at least one batch".into()));
     }
     let training = device.clone().autodiff();
     let (mut header, network) = store::from_bytes(bytes, &training)?;
     let data = calibration_batches(config, batches)?;
-    let calibrated = calibrate_batch_norm(&network, &header.config, &data, &training)?;
-    header.metadata.insert("batch_norm".into(), calibration_note(config, batches));
-    Ok(store::to_bytes(&header.config, &calibrated, header.metadata)?)
+    let (policy_config, calibrated) = if by_round {
+        calibrate_batch_norm_by_round(&network, &header.config, &data, &training)?
+    } else {
+        let mut config = header.config.clone();
+        config.round_statistics = None;
+        (config, calibrate_batch_norm(&network, &header.config, &data, &training)?)
+    };
+    let by = if by_round { format!(", the decoder by round ({} rounds)", policy_config.round_statistics.unwrap_or(0)) } else { String::new() };
+    header.metadata.insert("batch_norm".into(), format!("{}{by}", calibration_note(config, batches)));
+    Ok(store::to_bytes(&policy_config, &calibrated, header.metadata)?)
 }
 
 /// How a model's BatchNorm statistics were calibrated, for its file's metadata.
@@ -566,7 +575,11 @@ pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &D
     let policy = match model {
         None => policy_config.init(&training).map_err(TrainError::Config)?,
         Some(bytes) => {
-            let (header, network) = store::from_bytes(bytes, &training)?;
+            let (mut header, mut network) = store::from_bytes(bytes, &training)?;
+            // Per-round inference statistics belong to one calibration of one network:
+            // training starts without them, and its own calibrations measure afresh.
+            header.config.round_statistics = None;
+            network.decoder.set_round_norm(None);
             if header.config != policy_config {
                 return Err(TrainError::Config(format!(
                     "the starting model is a different network than the config's: {:?} against {:?}",

@@ -4,7 +4,7 @@
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
-use c2t::model::calibrate::calibrate_batch_norm;
+use c2t::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, transformed, InferenceOptions, Selection, TeacherOrder};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
@@ -447,6 +447,44 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
         let decoded = decode(&calibrated, &config, &[instance], EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
         assert!(validate(instance, &decoded.rollouts[0].plan).is_valid());
     }
+}
+
+/// Calibrated by round on a single batch, the frozen network decodes that batch as the
+/// training-mode network does with batch statistics: the same plans and log-probabilities,
+/// each round normalized with its own statistics, where one set of statistics for every
+/// round (plain calibration) strays further. The statistics survive saving and loading.
+#[test]
+fn calibration_by_round_normalizes_each_round_as_training_does() {
+    let autodiff = device().autodiff();
+    let (config, network) = small_on(Variant::C2tJa, &autodiff);
+    let batch = instances(4, 14, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let (round_config, by_round) = calibrate_batch_norm_by_round(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
+    let plain = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
+    let greedy = |net: &PolicyNetwork, config: &PolicyConfig, device: &Device| decode(net, config, &refs, EnvOptions::default(), Selection::Greedy, false, device).unwrap();
+    let training = greedy(&network, &config, &autodiff);
+    let longest = training.rollouts.iter().map(|r| r.trace.rounds.len()).max().unwrap();
+    assert_eq!(round_config.round_statistics, Some(longest));
+    assert_eq!(by_round.decoder.round_norm().map(|norm| norm.rounds()), Some(longest));
+
+    let frozen = greedy(&by_round, &round_config, &device());
+    for (a, b) in training.rollouts.iter().zip(&frozen.rollouts) {
+        assert_eq!(a.plan, b.plan);
+    }
+    let by_round_difference = max_difference(training.log_probs.clone().inner(), frozen.log_probs.clone());
+    assert!(by_round_difference < 1e-3, "by round, the log-probabilities differ by {by_round_difference}");
+    // Scored on the training-mode episodes (the teacher being those plans), plain
+    // calibration normalizes every round with one mean, and strays further.
+    let teachers: Vec<c2t::Trace> = training.rollouts.iter().map(|r| r.trace.clone()).collect();
+    let score = |net: &PolicyNetwork, config: &PolicyConfig| teacher_log_probs(net, config, &refs, &teachers, TeacherOrder::Trace, &device()).unwrap();
+    let plain_difference = max_difference(training.log_probs.inner(), score(&plain, &config));
+    assert!(plain_difference > by_round_difference, "plain {plain_difference}, by round {by_round_difference}");
+
+    let bytes = to_bytes(&round_config, &by_round, Default::default()).unwrap();
+    let (header, loaded) = from_bytes(&bytes, &device()).unwrap();
+    assert_eq!(header.config, round_config);
+    let reloaded_difference = max_difference(score(&loaded, &header.config), score(&by_round, &round_config));
+    assert!(reloaded_difference < 1e-5, "saved and loaded, the log-probabilities differ by {reloaded_difference}");
 }
 
 /// The statistics are plain means, so a batch repeated twice calibrates as it does once,

@@ -275,6 +275,29 @@ fn models_are_calibrated_in_training_and_afterwards() {
     let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
     let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
+    assert_eq!(header.config.round_statistics, None);
+
+    // By round: the header says how many rounds the decoder keeps statistics for, and a
+    // run started from such a model trains without them.
+    let by_round_path = dir.join("by-round.c2t");
+    let by_round_path = by_round_path.to_str().unwrap();
+    let out = calibrate(&["--model", model, "--config", config, "--batches", "2", "--by-round", "--out", by_round_path]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let (header, network) = from_bytes(&std::fs::read(by_round_path).unwrap(), &Device::flex()).unwrap();
+    let rounds = header.config.round_statistics.expect("calibrated by round");
+    assert!(rounds > 1 && network.decoder.round_norm().is_some_and(|norm| norm.rounds() == rounds), "{:?}", header.config);
+    assert!(header.metadata["batch_norm"].contains(&format!("the decoder by round ({rounds} rounds)")), "{:?}", header.metadata);
+    let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+    assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
+    let continued = dir.join("continued");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--config", config, "--out", continued.to_str().unwrap(), "--init", by_round_path])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (header, network) = from_bytes(&std::fs::read(continued.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    assert!(header.config.round_statistics.is_none() && network.decoder.round_norm().is_none(), "{:?}", header.config);
 
     let error = |out: std::process::Output| {
         assert!(!out.status.success());

@@ -15,12 +15,18 @@
 //! batch ("precise BatchNorm", Wu and Johnson, *Rethinking "Batch" in BatchNorm*, 2021).
 //! The weights are untouched, so a calibrated model is the same network with better
 //! inference statistics.
+//!
+//! Calibration by round ([`calibrate_batch_norm_by_round`]) goes one step further for the
+//! decoder: it keeps the mean batch statistics of each round apart
+//! ([`RoundNorm`](super::decoder::RoundNorm)), because in training each round is normalized
+//! with its own batch's statistics, and those move with the round.
 
 use burn::nn::BatchNorm;
 use burn::prelude::*;
 
 use super::decode::{batch_shape, decode_observed, DecodeError, Selection};
 use super::features::node_inputs;
+use super::decoder::RoundNorm;
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::Instance;
 
@@ -36,6 +42,43 @@ pub fn calibrate_batch_norm(
     batches: &[Vec<Instance>],
     device: &Device,
 ) -> Result<PolicyNetwork, DecodeError> {
+    Ok(calibrate(network, config, batches, device)?.0)
+}
+
+/// As [`calibrate_batch_norm`], and the decoder also keeps each round's mean batch
+/// statistics for inference (a [`RoundNorm`] of as many rounds as the longest calibration
+/// episode). Returns the network's configuration with `round_statistics` set to that
+/// count, which is what builds the network again from a model file.
+pub fn calibrate_batch_norm_by_round(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    batches: &[Vec<Instance>],
+    device: &Device,
+) -> Result<(PolicyConfig, PolicyNetwork), DecodeError> {
+    let (mut calibrated, per_round) = calibrate(network, config, batches, device)?;
+    let rounds = per_round.len();
+    let (means, vars): (Vec<Tensor<2>>, Vec<Tensor<2>>) = per_round
+        .into_iter()
+        .map(|(mean, var, count)| {
+            let d = mean.dims()[0];
+            (mean.div_scalar(count as f64).reshape([1, d]), var.div_scalar(count as f64).reshape([1, d]))
+        })
+        .unzip();
+    let device = device.clone().without_autodiff();
+    let round_norm = RoundNorm::from_statistics(Tensor::cat(means, 0).to_device(&device), Tensor::cat(vars, 0).to_device(&device));
+    calibrated.decoder.set_round_norm(Some(round_norm));
+    Ok((config.clone().with_round_statistics(Some(rounds)), calibrated))
+}
+
+/// The calibrated copy, and the decoder norm's batch statistics summed per round (mean,
+/// variance, and how many batches reached the round).
+#[allow(clippy::type_complexity)]
+fn calibrate(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    batches: &[Vec<Instance>],
+    device: &Device,
+) -> Result<(PolicyNetwork, Vec<(Tensor<1>, Tensor<1>, usize)>), DecodeError> {
     if batches.is_empty() || batches.iter().any(Vec::is_empty) {
         return Err(DecodeError::EmptyBatch);
     }
@@ -62,10 +105,21 @@ pub fn calibrate_batch_norm(
     let observed: BatchNorm = net.decoder.batch_norm_mut().clone();
     let mut sums: Option<(Tensor<1>, Tensor<1>)> = None;
     let mut rounds = 0usize;
+    let mut per_round: Vec<(Tensor<1>, Tensor<1>, usize)> = Vec::new();
     for batch in batches {
         let refs: Vec<&Instance> = batch.iter().collect();
+        let mut round = 0;
         decode_observed(&net, config, &refs, Selection::Greedy, device, &mut || {
             let (mean, var) = (observed.running_mean.value_sync(), observed.running_var.value_sync());
+            match per_round.get_mut(round) {
+                Some((sum_mean, sum_var, count)) => {
+                    *sum_mean = sum_mean.clone().add(mean.clone());
+                    *sum_var = sum_var.clone().add(var.clone());
+                    *count += 1;
+                }
+                None => per_round.push((mean.clone(), var.clone(), 1)),
+            }
+            round += 1;
             sums = Some(match sums.take() {
                 None => (mean, var),
                 Some((sum_mean, sum_var)) => (sum_mean.add(mean), sum_var.add(var)),
@@ -83,6 +137,10 @@ pub fn calibrate_batch_norm(
         norm.momentum = momentum;
     }
     net.decoder.batch_norm_mut().momentum = decoder_momentum;
+    // The copy measures with batch statistics; any per-round statistics it came with are
+    // the old network's and are dropped.
+    net.decoder.set_round_norm(None);
     // `valid` folds the pending updates into the running statistics.
-    Ok(net.valid())
+    let per_round = per_round.into_iter().map(|(mean, var, count)| (mean.detach(), var.detach(), count)).collect();
+    Ok((net.valid(), per_round))
 }

@@ -200,7 +200,8 @@ pub async fn decode_on_device_async(
             return Err(MdpError::Runaway(limit).into());
         }
         let feasible = env.mask();
-        let inputs = RoundInputs { uav_state: env.uav_state(), feasible: feasible.clone(), history: env.history(), uav_padding: env.uav_padding() };
+        let round = picks.len() + 1;
+        let inputs = RoundInputs { uav_state: env.uav_state(), feasible: feasible.clone(), history: env.history(), uav_padding: env.uav_padding(), round };
         let outputs = network.round(&encoded, inputs);
         let picked = allocate(outputs.logits, feasible, selection, None, &mut noise, false);
         log_probs = log_probs.add(picked.log_prob);
@@ -414,7 +415,7 @@ async fn decode_with(
             known_count = known_now;
         }
         let data = round_data(&envs, uavs, nodes);
-        let inputs = data.to_tensors(batch, uavs, nodes, device);
+        let inputs = data.to_tensors(round, batch, uavs, nodes, device);
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded, inputs);
         after_round();

@@ -2,6 +2,7 @@
 //! Attention, self-attention across UAVs, cross-attention to the nodes, and the clipped
 //! compatibility logits of equation (14).
 
+use burn::module::RunningState;
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
@@ -116,6 +117,62 @@ pub struct DecoderConfig {
     /// UAV state features: x, y and remaining range. Default 3.
     #[config(default = 3)]
     pub d_uav: usize,
+    /// Rounds of per-round inference statistics of the BatchNorm after the team
+    /// self-attention ([`RoundNorm`]). Default 0: none, burn's running averages.
+    #[config(default = 0)]
+    pub round_statistics: usize,
+}
+
+/// Per-round inference statistics of the decoder's BatchNorm.
+///
+/// In training the norm after the team self-attention normalizes each round with that
+/// round's batch statistics, and those move with the round: early on every UAV is out with
+/// its whole range and PHA attends over the base alone, late most episodes are over. One
+/// set of running statistics (even a calibrated mean over all rounds) normalizes every
+/// round alike, and a network that leans on the per-round normalization then decodes
+/// differently at inference than in training. These hold the mean batch statistics of each
+/// round instead, measured by calibration ([`crate::model::calibrate`]); rounds beyond the
+/// last measured use the last. The norm's own scale and shift are applied after them.
+#[derive(Module, Debug)]
+pub struct RoundNorm {
+    /// `[rounds, d_model]`: row `r` is round `r + 1`'s mean.
+    mean: RunningState<Tensor<2>>,
+    /// `[rounds, d_model]`: row `r` is round `r + 1`'s variance.
+    var: RunningState<Tensor<2>>,
+}
+
+impl RoundNorm {
+    /// Statistics for `rounds` rounds: zero means and unit variances until calibrated.
+    pub fn new(rounds: usize, d_model: usize, device: &Device) -> Self {
+        Self::from_statistics(Tensor::zeros([rounds, d_model], device), Tensor::ones([rounds, d_model], device))
+    }
+
+    /// # Shapes
+    /// - mean, var: `[rounds, d_model]`
+    pub fn from_statistics(mean: Tensor<2>, var: Tensor<2>) -> Self {
+        Self { mean: RunningState::new(mean), var: RunningState::new(var) }
+    }
+
+    /// Rounds measured.
+    pub fn rounds(&self) -> usize {
+        self.mean.value().dims()[0]
+    }
+
+    /// Normalizes `x` with the statistics of `round` (1-based), then scales and shifts it
+    /// by `norm`'s own parameters.
+    ///
+    /// # Shapes
+    /// - x: `[batch, uavs, d_model]`
+    fn forward(&self, norm: &BatchNorm, x: Tensor<3>, round: usize) -> Tensor<3> {
+        let [rounds, d] = self.mean.value().dims();
+        let row = round.clamp(1, rounds) - 1;
+        let device = x.device();
+        let mean = self.mean.value().to_device(&device).slice([row..row + 1]).reshape([1, 1, d]);
+        let var = self.var.value().to_device(&device).slice([row..row + 1]).reshape([1, 1, d]);
+        let gamma = norm.gamma.val().reshape([1, 1, d]);
+        let beta = norm.beta.val().reshape([1, 1, d]);
+        x.sub(mean).div(var.add_scalar(norm.epsilon).sqrt()).mul(gamma).add(beta)
+    }
 }
 
 impl DecoderConfig {
@@ -125,6 +182,7 @@ impl DecoderConfig {
             pha: self.use_pha.then(|| ProspectiveHistoryAttentionConfig::new(self.d_model).init(device)),
             uav_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             uav_norm: BatchNormConfig::new(self.d_model).init(device),
+            round_norm: (self.round_statistics > 0).then(|| RoundNorm::new(self.round_statistics, self.d_model, device)),
             cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             d_model: self.d_model,
             tanh_clip: self.tanh_clip,
@@ -139,6 +197,7 @@ pub struct Decoder {
     pha: Option<ProspectiveHistoryAttention>,
     uav_attention: Attention,
     uav_norm: BatchNorm,
+    round_norm: Option<RoundNorm>,
     cross_attention: Attention,
     d_model: usize,
     tanh_clip: f64,
@@ -166,6 +225,8 @@ pub struct RoundInputs {
     pub history: Tensor<3, Bool>,
     /// True for padding UAVs, `[batch, uavs]`.
     pub uav_padding: Tensor<2, Bool>,
+    /// The round, from 1: which of the [`RoundNorm`]'s statistics apply.
+    pub round: usize,
 }
 
 /// The decoder's outputs for one round.
@@ -181,6 +242,29 @@ impl Decoder {
     /// The BatchNorm after the team self-attention (equation 12).
     pub(crate) fn batch_norm_mut(&mut self) -> &mut BatchNorm {
         &mut self.uav_norm
+    }
+
+    /// The per-round inference statistics, if calibrated by round.
+    pub fn round_norm(&self) -> Option<&RoundNorm> {
+        self.round_norm.as_ref()
+    }
+
+    /// Replaces the per-round inference statistics (`None`: the norm's running averages).
+    pub(crate) fn set_round_norm(&mut self, round_norm: Option<RoundNorm>) {
+        self.round_norm = round_norm;
+    }
+
+    /// The norm after the team self-attention: batch statistics in training, at inference
+    /// the round's own statistics when calibrated by round, else the running averages.
+    ///
+    /// # Shapes
+    /// - x: `[batch, uavs, d_model]`
+    fn normalize(&self, x: Tensor<3>, round: usize) -> Tensor<3> {
+        let training = x.device().is_autodiff() && self.uav_norm.training.is_enabled();
+        match &self.round_norm {
+            Some(round_norm) if !training => round_norm.forward(&self.uav_norm, x, round),
+            _ => batch_norm_features(&self.uav_norm, x),
+        }
     }
 
     /// Prepares the per-encoding projections.
@@ -205,7 +289,7 @@ impl Decoder {
             _ => (uavs, None),
         };
         let team = self.uav_attention.forward(uavs.clone(), uavs.clone(), Some(inputs.uav_padding)).context;
-        let uavs = batch_norm_features(&self.uav_norm, team.add(uavs));
+        let uavs = self.normalize(team.add(uavs), inputs.round);
         let uavs = self.cross_attention.attend(uavs, &encoded.cross, Some(encoded.padding.clone())).context;
         let scores = uavs.matmul(encoded.nodes.clone().swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
         RoundOutputs { logits: scores.tanh().mul_scalar(self.tanh_clip), history_attention }

@@ -117,12 +117,13 @@ pub fn round_data(envs: &[Env<'_>], uavs: usize, nodes: usize) -> RoundData {
 
 impl RoundData {
     /// Moves the round's inputs to the device.
-    pub fn to_tensors(&self, batch: usize, uavs: usize, nodes: usize, device: &Device) -> super::decoder::RoundInputs {
+    pub fn to_tensors(&self, round: usize, batch: usize, uavs: usize, nodes: usize, device: &Device) -> super::decoder::RoundInputs {
         super::decoder::RoundInputs {
             uav_state: Tensor::from_data(TensorData::new(self.uav_state.clone(), [batch, uavs, 3]), device),
             feasible: Tensor::from_data(TensorData::new(self.feasible.clone(), [batch, uavs, nodes]), device),
             history: Tensor::from_data(TensorData::new(self.history.clone(), [batch, uavs, nodes]), device),
             uav_padding: Tensor::from_data(TensorData::new(self.uav_padding.clone(), [batch, uavs]), device),
+            round,
         }
     }
 }

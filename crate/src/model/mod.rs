@@ -96,6 +96,11 @@ pub struct PolicyConfig {
     /// Whether the decoder has PHA. Default true.
     #[config(default = true)]
     pub use_pha: bool,
+    /// Rounds of per-round inference statistics the decoder's BatchNorm keeps (see
+    /// [`decoder::RoundNorm`]); set by calibration by round. Default none: one set, as
+    /// burn's BatchNorm keeps. An option, so that model files from before it still load.
+    #[config(default = "None")]
+    pub round_statistics: Option<usize>,
 }
 
 impl PolicyConfig {
@@ -145,6 +150,7 @@ impl PolicyConfig {
                 .with_n_heads(self.n_heads)
                 .with_tanh_clip(self.tanh_clip)
                 .with_use_pha(self.use_pha)
+                .with_round_statistics(self.round_statistics.unwrap_or(0))
                 .init(device),
         })
     }
