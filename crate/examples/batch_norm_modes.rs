@@ -5,12 +5,14 @@
 //! family so that no batch is padded (padding would enter the batch statistics).
 //!
 //! ```text
-//! cargo run --release --features exact --example batch_norm_modes -- RUN/checkpoint.c2tckpt [OUT.c2t]
+//! cargo run --release --features exact --example batch_norm_modes -- RUN/checkpoint.c2tckpt [OUT.c2t] [--by-round-only]
 //! ```
 //!
 //! With `OUT.c2t`, the policy calibrated by round is written there as a model file, for
 //! `c2t bench` or the page. Calibration uses 16 batches of the run's data mix, as
-//! `c2t calibrate` does by default.
+//! `c2t calibrate` does by default. Each mode decodes whole batches on its own, and at
+//! batch 64 and 100 tasks a C2T-JA calibration alone took about 13 GB here; with
+//! `--by-round-only` the tool measures that mode alone.
 
 use burn::prelude::*;
 use c2t::model::store::from_bytes;
@@ -21,7 +23,9 @@ use c2t::Instance;
 const CALIBRATION_BATCHES: usize = 16;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    let by_round_only = args.iter().any(|a| a == "--by-round-only");
+    args.retain(|a| a != "--by-round-only");
     let Some(path) = args.first() else {
         return Err("usage: batch_norm_modes CHECKPOINT [OUT.c2t]".into());
     };
@@ -50,16 +54,20 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let network = from_bytes(&bytes, &device)?.1;
         Ok((bytes, network))
     };
-    let running = rate(&frozen, &device)?;
-    let plain = rate(&calibrated(false)?.1, &device)?;
+    let epoch = state.epoch;
     let (by_round_bytes, by_round) = calibrated(true)?;
     let by_round = rate(&by_round, &device)?;
-    let batch = rate(&state.policy.valid().train(), &autodiff)?;
-    println!(
-        "{path}, after epoch {}: greedy validation ATCR {running:.2}% with running averages, {plain:.2}% calibrated, \
-         {by_round:.2}% calibrated by round, {batch:.2}% with batch statistics",
-        state.epoch
-    );
+    if by_round_only {
+        println!("{path}, after epoch {epoch}: greedy validation ATCR {by_round:.2}% calibrated by round");
+    } else {
+        let running = rate(&frozen, &device)?;
+        let plain = rate(&calibrated(false)?.1, &device)?;
+        let batch = rate(&state.policy.valid().train(), &autodiff)?;
+        println!(
+            "{path}, after epoch {epoch}: greedy validation ATCR {running:.2}% with running averages, {plain:.2}% calibrated, \
+             {by_round:.2}% calibrated by round, {batch:.2}% with batch statistics"
+        );
+    }
     if let Some(out) = args.get(1) {
         std::fs::write(out, by_round_bytes).map_err(|e| format!("{out}: {e}"))?;
         println!("wrote the policy calibrated by round to {out}");
