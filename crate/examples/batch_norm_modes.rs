@@ -10,8 +10,8 @@
 //!
 //! With `OUT.c2t`, the policy calibrated by round is written there as a model file, for
 //! `c2t bench` or the page. Calibration uses 16 batches of the run's data mix, as
-//! `c2t calibrate` does by default. Each mode decodes whole batches on its own, and at
-//! batch 64 and 100 tasks a C2T-JA calibration alone took about 13 GB here; with
+//! `c2t calibrate` does by default. At batch 64 and 100 tasks a C2T-JA calibration alone
+//! took about 13 GB here and all four modes in one process more than 24 GB; with
 //! `--by-round-only` the tool measures that mode alone.
 
 use burn::prelude::*;

@@ -276,10 +276,19 @@ fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
 /// decoding picked it in. In the trace's order, the order counts.
 #[test]
 fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
-    let (config, network) = small(Variant::C2tJa);
     let batch = instances(4, 14, 3);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    // A network whose greedy episodes do tasks: one that sends every UAV home in the first
+    // round (which a random one may) has rounds whose pairs are alike, and every order of
+    // them scores the same. Seeded, so that the test is the same every run.
+    let (config, network, greedy) = (0..32)
+        .find_map(|seed| {
+            device().seed(seed);
+            let (config, network) = small(Variant::C2tJa);
+            let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+            greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network, greedy))
+        })
+        .expect("one of 32 seeds gives a network whose greedy episodes do tasks");
     let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
     let mut reversed = traces.clone();
     for trace in &mut reversed {
@@ -456,14 +465,24 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
 #[test]
 fn calibration_by_round_normalizes_each_round_as_training_does() {
     let autodiff = device().autodiff();
-    let (config, network) = small_on(Variant::C2tJa, &autodiff);
     let batch = instances(4, 14, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
+    // A network whose greedy episodes do tasks, so that they last more than one round
+    // (with one round, one set of statistics is the round's own). Seeded, as above.
+    let (config, network) = (0..32)
+        .find_map(|seed| {
+            device().seed(seed);
+            let (config, network) = small_on(Variant::C2tJa, &autodiff);
+            let greedy = decode(&network.valid(), &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+            greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
+        })
+        .expect("one of 32 seeds gives a network whose greedy episodes do tasks");
     let (round_config, by_round) = calibrate_batch_norm_by_round(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let plain = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let greedy = |net: &PolicyNetwork, config: &PolicyConfig, device: &Device| decode(net, config, &refs, EnvOptions::default(), Selection::Greedy, false, device).unwrap();
     let training = greedy(&network, &config, &autodiff);
     let longest = training.rollouts.iter().map(|r| r.trace.rounds.len()).max().unwrap();
+    assert!(longest > 1, "the episodes last more than one round");
     assert_eq!(round_config.round_statistics, Some(longest));
     assert_eq!(by_round.decoder.round_norm().map(|norm| norm.rounds()), Some(longest));
 

@@ -132,7 +132,11 @@ pub struct DecoderConfig {
 /// round alike, and a network that leans on the per-round normalization then decodes
 /// differently at inference than in training. These hold the mean batch statistics of each
 /// round instead, measured by calibration ([`crate::model::calibrate`]); rounds beyond the
-/// last measured use the last. The norm's own scale and shift are applied after them.
+/// last measured use the last. That last row comes from the few calibration batches whose
+/// episodes ran longest, nearly all over by then, and it extrapolates badly: a model
+/// calibrated by round on instances of up to 100 tasks broke down at 200
+/// (`models/cpu-prefix-c2t-ja/CARD.md`). The norm's own scale and shift are applied after
+/// them.
 #[derive(Module, Debug)]
 pub struct RoundNorm {
     /// `[rounds, d_model]`: row `r` is round `r + 1`'s mean.
