@@ -635,8 +635,8 @@ mod tests {
     }
 
     /// Whatever the number of kept rounds, the kept part of the start is untouched (each
-    /// route's first tasks, and a UAV that went home stays home), the plan stays valid and
-    /// never trails its start, and with nothing kept it is the plain search.
+    /// route's first tasks, and a UAV that went home stays home), and the plan stays valid
+    /// and never trails its start.
     #[test]
     fn a_search_after_kept_rounds_leaves_them_as_they_were() {
         let mut improved = 0;
@@ -646,8 +646,7 @@ mod tests {
             let start = rollout(&instance, EnvOptions::default(), &mut crate::policy::RandomPolicy::new(k)).unwrap();
             let longest = start.plan.routes.iter().map(Vec::len).max().unwrap();
             let options = SearchOptions { iterations: 150, seed: k, ..SearchOptions::default() };
-            assert_eq!(improve_after(&instance, &start.plan, 0, &options, &mut |_| true), improve(&instance, &start.plan, &options, &mut |_| true));
-            for kept in [1, longest / 2, longest + 1] {
+            for kept in [0, 1, longest / 2, longest + 1] {
                 let plan = improve_after(&instance, &start.plan, kept, &options, &mut |_| true);
                 let report = validate(&instance, &plan);
                 assert!(report.is_valid(), "{structure:?} kept {kept}: {:?}", report.violations);

@@ -497,14 +497,14 @@ pub fn calibrate_model(bytes: &[u8], config: &TrainConfig, batches: usize, by_ro
     let training = device.clone().autodiff();
     let (mut header, network) = store::from_bytes(bytes, &training)?;
     let data = calibration_batches(config, batches)?;
-    let (policy_config, calibrated) = if by_round {
-        calibrate_batch_norm_by_round(&network, &header.config, &data, &training)?
+    let (policy_config, calibrated, by) = if by_round {
+        let (policy_config, calibrated) = calibrate_batch_norm_by_round(&network, &header.config, &data, &training)?;
+        let by = format!(", the decoder by round ({} rounds)", policy_config.round_statistics.unwrap_or(0));
+        (policy_config, calibrated, by)
     } else {
-        let mut config = header.config.clone();
-        config.round_statistics = None;
-        (config, calibrate_batch_norm(&network, &header.config, &data, &training)?)
+        let plain = PolicyConfig { round_statistics: None, ..header.config.clone() };
+        (plain, calibrate_batch_norm(&network, &header.config, &data, &training)?, String::new())
     };
-    let by = if by_round { format!(", the decoder by round ({} rounds)", policy_config.round_statistics.unwrap_or(0)) } else { String::new() };
     header.metadata.insert("batch_norm".into(), format!("{}{by}", calibration_note(config, batches)));
     Ok(store::to_bytes(&policy_config, &calibrated, header.metadata)?)
 }
