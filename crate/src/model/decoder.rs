@@ -132,9 +132,10 @@ pub struct DecoderConfig {
 /// round alike, and a network that leans on the per-round normalization then decodes
 /// differently at inference than in training. These hold the mean batch statistics of each
 /// round instead, measured by calibration ([`crate::model::calibrate`]); rounds beyond the
-/// last measured use the last. That last row comes from the few calibration batches whose
-/// episodes ran longest, nearly all over by then, and it extrapolates badly: a model
-/// calibrated by round on instances of up to 100 tasks broke down at 200
+/// last measured use the last. They hold only for instances like the calibration batches:
+/// a model calibrated by round on instances of up to 100 tasks sent UAVs home in round 1,
+/// before any task, on a third of the instances of 200 tasks and under partial
+/// observability, where plain calibration of the same weights did not
 /// (`models/cpu-prefix-c2t-ja/CARD.md`). The norm's own scale and shift are applied after
 /// them.
 #[derive(Module, Debug)]
