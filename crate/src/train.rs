@@ -580,6 +580,11 @@ pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &D
             // training starts without them, and its own calibrations measure afresh.
             header.config.round_statistics = None;
             network.decoder.set_round_norm(None);
+            // Freezing the decoder's statistics is a way of training the same network: a
+            // model trained either way may start a run of the other, which then trains
+            // with the model's calibrated statistics.
+            header.config.frozen_decoder_statistics = policy_config.frozen_decoder_statistics;
+            network.decoder.set_frozen_statistics(policy_config.frozen_decoder_statistics.unwrap_or(false));
             if header.config != policy_config {
                 return Err(TrainError::Config(format!(
                     "the starting model is a different network than the config's: {:?} against {:?}",

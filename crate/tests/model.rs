@@ -506,6 +506,47 @@ fn calibration_by_round_normalizes_each_round_as_training_does() {
     assert!(reloaded_difference < 1e-5, "saved and loaded, the log-probabilities differ by {reloaded_difference}");
 }
 
+/// With frozen decoder statistics (beyond the paper) training and inference normalize
+/// alike: the training-mode network decodes as its inference copy does, the same plans and
+/// log-probabilities, where with batch statistics the two stray apart. The flag survives
+/// saving and loading.
+#[test]
+fn frozen_decoder_statistics_decode_in_training_as_at_inference() {
+    let autodiff = device().autodiff();
+    let batch = instances(4, 14, 2);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    // A network whose greedy episodes do tasks, so that they last more than one round
+    // (with one round, the mean over the rounds is the round's own). Seeded, as above.
+    let (config, network) = (0..32)
+        .find_map(|seed| {
+            device().seed(seed);
+            let (config, network) = small_on(Variant::C2tJa, &autodiff);
+            let greedy = decode(&network.valid(), &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+            greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
+        })
+        .expect("one of 32 seeds gives a network whose greedy episodes do tasks");
+    // Calibrated on the batch itself, the encoder's statistics are the batch's own (so its
+    // training-mode forward is its inference one), and the decoder's the mean over the
+    // rounds, which each round's batch statistics are not.
+    let calibrated = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
+    let greedy = |net: &PolicyNetwork, config: &PolicyConfig, device: &Device| decode(net, config, &refs, EnvOptions::default(), Selection::Greedy, false, device).unwrap();
+    let stray = |config: &PolicyConfig| {
+        let bytes = to_bytes(config, &calibrated, Default::default()).unwrap();
+        let (header, loaded) = from_bytes(&bytes, &autodiff).unwrap();
+        assert_eq!(&header.config, config);
+        let in_training = greedy(&loaded.valid().train(), &header.config, &autodiff);
+        let at_inference = greedy(&loaded.valid(), &header.config, &device());
+        let same_plans = in_training.rollouts.iter().zip(&at_inference.rollouts).all(|(a, b)| a.plan == b.plan);
+        (loaded.decoder.frozen_statistics(), same_plans, max_difference(in_training.log_probs.inner(), at_inference.log_probs))
+    };
+    let (flag, same_plans, frozen_difference) = stray(&config.clone().with_frozen_decoder_statistics(Some(true)));
+    assert!(flag && same_plans);
+    assert!(frozen_difference < 1e-3, "frozen, the log-probabilities differ by {frozen_difference}");
+    let (flag, _, batch_difference) = stray(&config);
+    assert!(!flag);
+    assert!(batch_difference > frozen_difference, "frozen {frozen_difference}, with batch statistics {batch_difference}");
+}
+
 /// The statistics are plain means, so a batch repeated twice calibrates as it does once,
 /// and whatever running statistics the network had before do not matter.
 #[test]

@@ -298,6 +298,24 @@ fn models_are_calibrated_in_training_and_afterwards() {
     assert!(status.success());
     let (header, network) = from_bytes(&std::fs::read(continued.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
     assert!(header.config.round_statistics.is_none() && network.decoder.round_norm().is_none(), "{:?}", header.config);
+    assert!(!network.decoder.frozen_statistics());
+
+    // With frozen decoder statistics (beyond the paper), a run starts from a model trained
+    // without them, and its model keeps them frozen.
+    let frozen_config = dir.join("frozen.toml");
+    std::fs::write(&frozen_config, std::fs::read_to_string(config).unwrap().replace("[model]", "[model]\nfrozen_decoder_statistics = true")).unwrap();
+    let frozen = dir.join("frozen");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--config", frozen_config.to_str().unwrap(), "--out", frozen.to_str().unwrap(), "--init", model])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (header, network) = from_bytes(&std::fs::read(frozen.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    assert_eq!(header.config.frozen_decoder_statistics, Some(true));
+    assert!(network.decoder.frozen_statistics());
+    let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+    assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
 
     let error = |out: std::process::Output| {
         assert!(!out.status.success());

@@ -121,6 +121,14 @@ pub struct DecoderConfig {
     /// self-attention ([`RoundNorm`]). Default 0: none, burn's running averages.
     #[config(default = 0)]
     pub round_statistics: usize,
+    /// Whether the BatchNorm after the team self-attention normalizes with its running
+    /// statistics in training too (beyond the paper). With batch statistics each round of
+    /// a training batch is normalized by that round's own batch, which inference cannot
+    /// reproduce for one instance; frozen, training and inference normalize alike, with
+    /// statistics that no longer move (calibrate them first). Default false: the paper's
+    /// BatchNorm.
+    #[config(default = false)]
+    pub frozen_statistics: bool,
 }
 
 /// Per-round inference statistics of the decoder's BatchNorm.
@@ -180,6 +188,22 @@ impl RoundNorm {
     }
 }
 
+/// `norm` at inference, also on an autodiff device in training mode: its running
+/// statistics, which this neither measures nor updates, then its scale and shift (whose
+/// gradients flow as usual).
+///
+/// # Shapes
+/// - x: `[batch, uavs, d_model]`
+fn running_norm(norm: &BatchNorm, x: Tensor<3>) -> Tensor<3> {
+    let d = x.dims()[2];
+    let device = x.device();
+    let mean = norm.running_mean.value().to_device(&device).reshape([1, 1, d]);
+    let var = norm.running_var.value().to_device(&device).reshape([1, 1, d]);
+    let gamma = norm.gamma.val().reshape([1, 1, d]);
+    let beta = norm.beta.val().reshape([1, 1, d]);
+    x.sub(mean).div(var.add_scalar(norm.epsilon).sqrt()).mul(gamma).add(beta)
+}
+
 impl DecoderConfig {
     pub fn init(&self, device: &Device) -> Decoder {
         Decoder {
@@ -188,6 +212,7 @@ impl DecoderConfig {
             uav_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             uav_norm: BatchNormConfig::new(self.d_model).init(device),
             round_norm: (self.round_statistics > 0).then(|| RoundNorm::new(self.round_statistics, self.d_model, device)),
+            frozen_statistics: self.frozen_statistics,
             cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             d_model: self.d_model,
             tanh_clip: self.tanh_clip,
@@ -203,6 +228,8 @@ pub struct Decoder {
     uav_attention: Attention,
     uav_norm: BatchNorm,
     round_norm: Option<RoundNorm>,
+    /// See [`DecoderConfig::frozen_statistics`].
+    frozen_statistics: bool,
     cross_attention: Attention,
     d_model: usize,
     tanh_clip: f64,
@@ -259,15 +286,27 @@ impl Decoder {
         self.round_norm = round_norm;
     }
 
-    /// The norm after the team self-attention: batch statistics in training, at inference
-    /// the round's own statistics when calibrated by round, else the running averages.
+    /// Whether the norm's running statistics serve in training too.
+    pub fn frozen_statistics(&self) -> bool {
+        self.frozen_statistics
+    }
+
+    /// Makes the norm use its running statistics in training too, or not.
+    pub(crate) fn set_frozen_statistics(&mut self, frozen: bool) {
+        self.frozen_statistics = frozen;
+    }
+
+    /// The norm after the team self-attention: batch statistics in training (unless
+    /// frozen), at inference the round's own statistics when calibrated by round, else the
+    /// running averages.
     ///
     /// # Shapes
     /// - x: `[batch, uavs, d_model]`
     fn normalize(&self, x: Tensor<3>, round: usize) -> Tensor<3> {
         let training = x.device().is_autodiff() && self.uav_norm.training.is_enabled();
         match &self.round_norm {
-            Some(round_norm) if !training => round_norm.forward(&self.uav_norm, x, round),
+            Some(round_norm) if !training || self.frozen_statistics => round_norm.forward(&self.uav_norm, x, round),
+            _ if self.frozen_statistics => running_norm(&self.uav_norm, x),
             _ => batch_norm_features(&self.uav_norm, x),
         }
     }

@@ -101,6 +101,14 @@ pub struct PolicyConfig {
     /// burn's BatchNorm keeps. An option, so that model files from before it still load.
     #[config(default = "None")]
     pub round_statistics: Option<usize>,
+    /// Beyond the paper: `Some(true)` makes the decoder's BatchNorm normalize with its
+    /// running statistics in training as well as at inference, neither measuring nor
+    /// updating them, so that a network is trained with the normalization it is used with
+    /// (see [`decoder::DecoderConfig::frozen_statistics`]). Default none, as `Some(false)`:
+    /// batch statistics in training, the paper's BatchNorm. An option, so that model files
+    /// from before it still load.
+    #[config(default = "None")]
+    pub frozen_decoder_statistics: Option<bool>,
 }
 
 impl PolicyConfig {
@@ -151,6 +159,7 @@ impl PolicyConfig {
                 .with_tanh_clip(self.tanh_clip)
                 .with_use_pha(self.use_pha)
                 .with_round_statistics(self.round_statistics.unwrap_or(0))
+                .with_frozen_statistics(self.frozen_decoder_statistics.unwrap_or(false))
                 .init(device),
         })
     }
