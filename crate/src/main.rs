@@ -709,8 +709,11 @@ impl c2t::train::TrainObserver for RunFolder {
         self.write("curves.svg", svg.as_bytes())?;
         let mut metadata = std::collections::BTreeMap::new();
         metadata.insert("variant".to_string(), config.variant.clone());
-        metadata.insert("epochs".to_string(), state.epoch.to_string());
-        metadata.insert("validation_atcr".to_string(), format!("{:.3}", record.validation_atcr));
+        // The model is the baseline, which is this epoch's policy only if the t-test
+        // accepted it: its epoch and validation ATCR are those of the last acceptance.
+        let accepted = state.history.iter().rev().find(|r| r.baseline_updated);
+        metadata.insert("epochs".to_string(), accepted.map_or(0, |r| r.epoch).to_string());
+        metadata.insert("validation_atcr".to_string(), format!("{:.3}", if record.baseline_updated { record.validation_atcr } else { record.baseline_validation_atcr }));
         if config.calibration_batches > 0 {
             metadata.insert("batch_norm".to_string(), c2t::train::calibration_note(config, config.calibration_batches));
         }

@@ -458,6 +458,20 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
     }
 }
 
+/// A small C2T-JA network on `on` whose greedy episodes on `batch` all do tasks, so that
+/// they last more than one round: a random network may send every UAV home at once.
+/// Seeded, so that the test is the same every run.
+fn network_doing_tasks(batch: &[&Instance], on: &Device) -> (PolicyConfig, PolicyNetwork) {
+    (0..32)
+        .find_map(|seed| {
+            device().seed(seed);
+            let (config, network) = small_on(Variant::C2tJa, on);
+            let greedy = decode(&network.valid(), &config, batch, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+            greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
+        })
+        .expect("one of 32 seeds gives a network whose greedy episodes do tasks")
+}
+
 /// Calibrated by round on a single batch, the frozen network decodes that batch as the
 /// training-mode network does with batch statistics: the same plans and log-probabilities,
 /// each round normalized with its own statistics, where one set of statistics for every
@@ -467,16 +481,8 @@ fn calibration_by_round_normalizes_each_round_as_training_does() {
     let autodiff = device().autodiff();
     let batch = instances(4, 14, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    // A network whose greedy episodes do tasks, so that they last more than one round
-    // (with one round, one set of statistics is the round's own). Seeded, as above.
-    let (config, network) = (0..32)
-        .find_map(|seed| {
-            device().seed(seed);
-            let (config, network) = small_on(Variant::C2tJa, &autodiff);
-            let greedy = decode(&network.valid(), &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
-            greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
-        })
-        .expect("one of 32 seeds gives a network whose greedy episodes do tasks");
+    // With one round, one set of statistics is the round's own.
+    let (config, network) = network_doing_tasks(&refs, &autodiff);
     let (round_config, by_round) = calibrate_batch_norm_by_round(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let plain = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let greedy = |net: &PolicyNetwork, config: &PolicyConfig, device: &Device| decode(net, config, &refs, EnvOptions::default(), Selection::Greedy, false, device).unwrap();
@@ -515,16 +521,8 @@ fn frozen_decoder_statistics_decode_in_training_as_at_inference() {
     let autodiff = device().autodiff();
     let batch = instances(4, 14, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    // A network whose greedy episodes do tasks, so that they last more than one round
-    // (with one round, the mean over the rounds is the round's own). Seeded, as above.
-    let (config, network) = (0..32)
-        .find_map(|seed| {
-            device().seed(seed);
-            let (config, network) = small_on(Variant::C2tJa, &autodiff);
-            let greedy = decode(&network.valid(), &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
-            greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
-        })
-        .expect("one of 32 seeds gives a network whose greedy episodes do tasks");
+    // With one round, the mean over the rounds is the round's own.
+    let (config, network) = network_doing_tasks(&refs, &autodiff);
     // Calibrated on the batch itself, the encoder's statistics are the batch's own (so its
     // training-mode forward is its inference one), and the decoder's the mean over the
     // rounds, which each round's batch statistics are not.

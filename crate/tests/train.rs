@@ -180,12 +180,16 @@ fn the_paired_t_test_is_one_sided() {
 }
 
 /// A run can start from a trained model: its first baseline is that model, so the first
-/// epoch's baseline validation is the model's own; a model of another network is refused.
+/// epoch's baseline validation is the model's own, as the model's metadata says; a model of
+/// another network is refused.
 #[test]
 fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     let dir = scratch("init");
     let config = dir.join("config.toml");
-    std::fs::write(&config, CONFIG.replace("epochs = 4", "epochs = 1").replace("imitation_epochs = 1", "imitation_epochs = 0")).unwrap();
+    // No policy is ever accepted (p < 0), so the model stays the initial network while the
+    // epoch's policy differs from it: the case where the model's metadata could go wrong.
+    let never_accepted = CONFIG.replace("epochs = 4", "epochs = 1").replace("imitation_epochs = 1", "imitation_epochs = 0").replace("seed = 3", "seed = 3\nbaseline_p_value = 0.0");
+    std::fs::write(&config, never_accepted).unwrap();
     let first = dir.join("first");
     assert!(train(&first, &config, false).wait().unwrap().success());
     let second = dir.join("second");
@@ -201,6 +205,12 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     let (a, b) = (line(&first), line(&second));
     let trained = if a["baseline_updated"].as_bool().unwrap() { &a["validation_atcr"] } else { &a["baseline_validation_atcr"] };
     assert_eq!(&b["baseline_validation_atcr"], trained, "the second run's first baseline is the first run's model");
+    // The model file's metadata describes the model (the baseline), not the last epoch's
+    // policy: the epoch of the last acceptance (none) and the baseline's validation ATCR.
+    let (header, _) = from_bytes(&std::fs::read(first.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    assert!(!a["baseline_updated"].as_bool().unwrap());
+    assert_eq!(header.metadata["epochs"], "0");
+    assert_eq!(header.metadata["validation_atcr"], format!("{:.3}", a["baseline_validation_atcr"].as_f64().unwrap()));
 
     let other = dir.join("other.toml");
     std::fs::write(&other, CONFIG.replace("variant = \"c2t-ja\"", "variant = \"am-joint\"")).unwrap();
