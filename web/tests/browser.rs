@@ -20,6 +20,8 @@ wasm_bindgen_test_configure!(run_in_browser);
 const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 const C2T_JA: &[u8] = include_bytes!("../../models/cpu-imitation-c2t-ja/model.c2t");
 const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-imitation-am-joint/model.c2t");
+/// A model whose decoder normalizes with frozen statistics (`frozen_decoder_statistics`).
+const FROZEN_C2T_JA: &[u8] = include_bytes!("../../models/cpu-frozen-c2t-ja/model.c2t");
 
 #[wasm_bindgen_test]
 fn the_generator_gives_the_native_instance_for_a_seed() {
@@ -35,9 +37,10 @@ fn the_generator_gives_the_native_instance_for_a_seed() {
 fn the_shipped_weights_load_from_bytes() {
     c2t_web::start();
     let device = Device::flex();
-    for (bytes, cga, pha) in [(C2T_JA, true, true), (AM_JOINT, false, false)] {
+    for (bytes, cga, pha, frozen) in [(C2T_JA, true, true, None), (AM_JOINT, false, false, None), (FROZEN_C2T_JA, true, true, Some(true))] {
         let (header, _network) = from_bytes(bytes, &device).unwrap();
         assert_eq!((header.config.use_cga, header.config.use_pha), (cga, pha));
+        assert_eq!(header.config.frozen_decoder_statistics, frozen);
     }
 }
 
@@ -45,8 +48,8 @@ fn tiny() -> Instance {
     c2t::generate(&GeneratorConfig::new(Structure::Mixed, 8, 2, 1.2), 3, 0).unwrap()
 }
 
-async fn greedy_plan(device: &Device, instance: &Instance) -> c2t::Plan {
-    let (header, network) = from_bytes(C2T_JA, device).unwrap();
+async fn greedy_plan(model: &[u8], device: &Device, instance: &Instance) -> c2t::Plan {
+    let (header, network) = from_bytes(model, device).unwrap();
     let planned = plan_async(&network, &header.config, instance, EnvOptions::default(), InferenceOptions::default(), true, device)
         .await
         .unwrap();
@@ -58,13 +61,16 @@ async fn greedy_plan(device: &Device, instance: &Instance) -> c2t::Plan {
 async fn cpu_and_webgpu_give_the_same_greedy_plan() {
     c2t_web::start();
     let instance = tiny();
-    let cpu = greedy_plan(&Device::flex(), &instance).await;
     let webgpu = Device::wgpu_options()
         .graphics_api(burn::tensor::wgpu::WgpuBackend::WebGpu)
         .init_async()
         .await
         .expect("the test browser gives a WebGPU adapter (Chromium with --enable-unsafe-webgpu)");
-    let gpu = greedy_plan(&webgpu, &instance).await;
-    assert_eq!(cpu, gpu);
-    assert!(cpu.tasks_visited() > 0, "the tiny instance is not trivial");
+    // The frozen model's decoder takes another normalization path.
+    for model in [C2T_JA, FROZEN_C2T_JA] {
+        let cpu = greedy_plan(model, &Device::flex(), &instance).await;
+        let gpu = greedy_plan(model, &webgpu, &instance).await;
+        assert_eq!(cpu, gpu);
+        assert!(cpu.tasks_visited() > 0, "the tiny instance is not trivial");
+    }
 }
