@@ -179,12 +179,9 @@ impl RoundNorm {
     fn forward(&self, norm: &BatchNorm, x: Tensor<3>, round: usize) -> Tensor<3> {
         let [rounds, d] = self.mean.value().dims();
         let row = round.clamp(1, rounds) - 1;
-        let device = x.device();
-        let mean = self.mean.value().to_device(&device).slice([row..row + 1]).reshape([1, 1, d]);
-        let var = self.var.value().to_device(&device).slice([row..row + 1]).reshape([1, 1, d]);
-        let gamma = norm.gamma.val().reshape([1, 1, d]);
-        let beta = norm.beta.val().reshape([1, 1, d]);
-        x.sub(mean).div(var.add_scalar(norm.epsilon).sqrt()).mul(gamma).add(beta)
+        let mean = self.mean.value().slice([row..row + 1]).reshape([d]);
+        let var = self.var.value().slice([row..row + 1]).reshape([d]);
+        normalize_with(norm, x, mean, var)
     }
 }
 
@@ -195,10 +192,20 @@ impl RoundNorm {
 /// # Shapes
 /// - x: `[batch, uavs, d_model]`
 fn running_norm(norm: &BatchNorm, x: Tensor<3>) -> Tensor<3> {
+    normalize_with(norm, x, norm.running_mean.value(), norm.running_var.value())
+}
+
+/// Normalizes `x` feature by feature with the given statistics, then scales and shifts it
+/// by `norm`'s own parameters.
+///
+/// # Shapes
+/// - x: `[batch, uavs, d_model]`
+/// - mean, var: `[d_model]`
+fn normalize_with(norm: &BatchNorm, x: Tensor<3>, mean: Tensor<1>, var: Tensor<1>) -> Tensor<3> {
     let d = x.dims()[2];
     let device = x.device();
-    let mean = norm.running_mean.value().to_device(&device).reshape([1, 1, d]);
-    let var = norm.running_var.value().to_device(&device).reshape([1, 1, d]);
+    let mean = mean.to_device(&device).reshape([1, 1, d]);
+    let var = var.to_device(&device).reshape([1, 1, d]);
     let gamma = norm.gamma.val().reshape([1, 1, d]);
     let beta = norm.beta.val().reshape([1, 1, d]);
     x.sub(mean).div(var.add_scalar(norm.epsilon).sqrt()).mul(gamma).add(beta)
