@@ -458,6 +458,11 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
     }
 }
 
+/// Greedy decoding of `batch` with the core's environment and no inspection.
+fn greedy_decode(network: &PolicyNetwork, config: &PolicyConfig, batch: &[&Instance], device: &Device) -> c2t::model::decode::Decoded {
+    decode(network, config, batch, EnvOptions::default(), Selection::Greedy, false, device).unwrap()
+}
+
 /// A small C2T-JA network on `on` whose greedy episodes on `batch` all do tasks, so that
 /// they last more than one round: a random network may send every UAV home at once.
 /// Seeded, so that the test is the same every run.
@@ -466,7 +471,7 @@ fn network_doing_tasks(batch: &[&Instance], on: &Device) -> (PolicyConfig, Polic
         .find_map(|seed| {
             device().seed(seed);
             let (config, network) = small_on(Variant::C2tJa, on);
-            let greedy = decode(&network.valid(), &config, batch, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+            let greedy = greedy_decode(&network.valid(), &config, batch, &device());
             greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
         })
         .expect("one of 32 seeds gives a network whose greedy episodes do tasks")
@@ -481,18 +486,17 @@ fn calibration_by_round_normalizes_each_round_as_training_does() {
     let autodiff = device().autodiff();
     let batch = instances(4, 14, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    // With one round, one set of statistics is the round's own.
+    // Episodes of more than one round: with one, one set of statistics is the round's own.
     let (config, network) = network_doing_tasks(&refs, &autodiff);
     let (round_config, by_round) = calibrate_batch_norm_by_round(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let plain = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
-    let greedy = |net: &PolicyNetwork, config: &PolicyConfig, device: &Device| decode(net, config, &refs, EnvOptions::default(), Selection::Greedy, false, device).unwrap();
-    let training = greedy(&network, &config, &autodiff);
+    let training = greedy_decode(&network, &config, &refs, &autodiff);
     let longest = training.rollouts.iter().map(|r| r.trace.rounds.len()).max().unwrap();
     assert!(longest > 1, "the episodes last more than one round");
     assert_eq!(round_config.round_statistics, Some(longest));
     assert_eq!(by_round.decoder.round_norm().map(|norm| norm.rounds()), Some(longest));
 
-    let frozen = greedy(&by_round, &round_config, &device());
+    let frozen = greedy_decode(&by_round, &round_config, &refs, &device());
     for (a, b) in training.rollouts.iter().zip(&frozen.rollouts) {
         assert_eq!(a.plan, b.plan);
     }
@@ -521,19 +525,18 @@ fn frozen_decoder_statistics_decode_in_training_as_at_inference() {
     let autodiff = device().autodiff();
     let batch = instances(4, 14, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    // With one round, the mean over the rounds is the round's own.
+    // Episodes of more than one round: with one, the mean over the rounds is the round's own.
     let (config, network) = network_doing_tasks(&refs, &autodiff);
     // Calibrated on the batch itself, the encoder's statistics are the batch's own (so its
     // training-mode forward is its inference one), and the decoder's the mean over the
     // rounds, which each round's batch statistics are not.
     let calibrated = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
-    let greedy = |net: &PolicyNetwork, config: &PolicyConfig, device: &Device| decode(net, config, &refs, EnvOptions::default(), Selection::Greedy, false, device).unwrap();
     let stray = |config: &PolicyConfig| {
         let bytes = to_bytes(config, &calibrated, Default::default()).unwrap();
         let (header, loaded) = from_bytes(&bytes, &autodiff).unwrap();
         assert_eq!(&header.config, config);
-        let in_training = greedy(&loaded.valid().train(), &header.config, &autodiff);
-        let at_inference = greedy(&loaded.valid(), &header.config, &device());
+        let in_training = greedy_decode(&loaded.valid().train(), &header.config, &refs, &autodiff);
+        let at_inference = greedy_decode(&loaded.valid(), &header.config, &refs, &device());
         let same_plans = in_training.rollouts.iter().zip(&at_inference.rollouts).all(|(a, b)| a.plan == b.plan);
         (loaded.decoder.frozen_statistics(), same_plans, max_difference(in_training.log_probs.inner(), at_inference.log_probs))
     };
