@@ -82,12 +82,12 @@ fn greedy_decoding_is_deterministic() {
     let (config, network) = small(Variant::C2tJa);
     let batch = instances(3, 25, 3);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let a = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
-    let b = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let a = greedy_decode(&network, &config, &refs, &device());
+    let b = greedy_decode(&network, &config, &refs, &device());
     let plans = |d: &c2t::model::decode::Decoded| d.rollouts.iter().map(|r| r.plan.clone()).collect::<Vec<_>>();
     assert_eq!(plans(&a), plans(&b));
     // Decoding alone and in a batch gives the same plan.
-    let alone = decode(&network, &config, &refs[1..2], EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let alone = greedy_decode(&network, &config, &refs[1..2], &device());
     assert_eq!(alone.rollouts[0].plan, a.rollouts[1].plan);
 }
 
@@ -181,8 +181,8 @@ fn weights_round_trip_through_bytes_with_identical_plans() {
         let bytes = to_bytes(&config, &network, Default::default()).unwrap();
         let (header, loaded) = from_bytes(&bytes, &device()).unwrap();
         assert_eq!(header.config, config);
-        let before = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
-        let after = decode(&loaded, &header.config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        let before = greedy_decode(&network, &config, &refs, &device());
+        let after = greedy_decode(&loaded, &header.config, &refs, &device());
         for (a, b) in before.rollouts.iter().zip(&after.rollouts) {
             assert_eq!(a.plan, b.plan);
         }
@@ -260,7 +260,7 @@ fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
         let (config, network) = small(variant);
         let batch = instances(4, 14, 2);
         let refs: Vec<&Instance> = batch.iter().collect();
-        let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        let greedy = greedy_decode(&network, &config, &refs, &device());
         let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
         let scored = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Trace, &device()).unwrap();
         let a = greedy.log_probs.into_data().try_to_vec::<f32>().unwrap();
@@ -285,7 +285,7 @@ fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
         .find_map(|seed| {
             device().seed(seed);
             let (config, network) = small(Variant::C2tJa);
-            let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+            let greedy = greedy_decode(&network, &config, &refs, &device());
             greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network, greedy))
         })
         .expect("one of 32 seeds gives a network whose greedy episodes do tasks");
@@ -316,7 +316,7 @@ fn replayed_rounds_are_not_scored() {
     let (config, network) = small(Variant::C2tJa);
     let batch = instances(3, 14, 3);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let greedy = decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+    let greedy = greedy_decode(&network, &config, &refs, &device());
     let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
     let whole = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Policy, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
     let longest = traces.iter().map(|t| t.rounds.len()).max().unwrap();
@@ -453,7 +453,7 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
     let changed = before.iter().zip(&after).filter(|(a, b)| a != b).count();
     assert_eq!(changed, 10, "the weights are the network's own; only the 10 BatchNorm statistics change");
     for instance in &batch {
-        let decoded = decode(&calibrated, &config, &[instance], EnvOptions::default(), Selection::Greedy, false, &device()).unwrap();
+        let decoded = greedy_decode(&calibrated, &config, &[instance], &device());
         assert!(validate(instance, &decoded.rollouts[0].plan).is_valid());
     }
 }
@@ -559,7 +559,7 @@ fn calibration_is_a_plain_mean_that_forgets_earlier_statistics() {
     // Training-mode forwards on other instances move the running statistics first.
     let other = instances(5, 25, 3);
     let refs: Vec<&Instance> = other.iter().collect();
-    decode(&network, &config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff).unwrap();
+    greedy_decode(&network, &config, &refs, &autodiff);
     let twice = calibrate_batch_norm(&network, &config, &[batch.clone(), batch], &autodiff).unwrap();
 
     let probe = &instances(1, 16, 2)[0];
