@@ -183,7 +183,7 @@ struct SolverArgs {
     #[arg(long, default_value = "greedy")]
     solver: String,
     /// The model file for `--solver model` (a `.c2t` file); the shipped C2T-JA model,
-    /// models/cpu-frozen-avg-c2t-ja/model.c2t, by default.
+    /// models/cpu-pomo-lowlr-c2t-ja/model.c2t, by default.
     #[arg(long)]
     model: Option<PathBuf>,
     /// With `--solver model`: also sample this many episodes and keep the best plan.
@@ -438,7 +438,7 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
 }
 
 /// The shipped C2T-JA model, used by `--solver model` without `--model`.
-const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-frozen-avg-c2t-ja/model.c2t");
+const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
 /// The index of the shipped models, by variant (the web page reads it too).
 const MODEL_INDEX: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/index.json");
 
