@@ -15,8 +15,9 @@ import argparse
 import json
 import os
 import subprocess
-import sys
 import tempfile
+
+import c2tcli
 
 
 def main():
@@ -27,20 +28,14 @@ def main():
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--radius", type=float, help="perception radius (partial observability)")
     args = parser.parse_args()
-    target = os.environ.get("CARGO_TARGET_DIR", os.path.expanduser("~/.cache/c2t/target"))
-    c2t = os.environ.get("C2T", os.path.join(target, "release", "c2t"))
-    if not os.access(c2t, os.X_OK):
-        sys.exit(f"no c2t binary at {c2t}: build it (cargo build --release -p c2t) or set C2T")
+    c2t = c2tcli.binary()
 
     with tempfile.TemporaryDirectory() as folder:
         run = lambda *command: subprocess.run([c2t, *command], check=True, capture_output=True, text=True)
-        run("generate", "--preset", args.family, "--count", str(args.count), "--seed", str(args.seed), "--out", folder)
-        files = sorted(f for f in os.listdir(folder) if f.endswith(".json"))
-        if len(files) != args.count:
-            sys.exit(f"expected {args.count} instances in {folder}, found {len(files)}")
+        instances = c2tcli.generate(c2t, args.family, args.count, args.seed, folder)
         affected, returned, rounds = 0, 0, []
-        for name in files:
-            solve = ["solve", os.path.join(folder, name), "--solver", "model", "--model", args.model, "--trace", "--out", "-"]
+        for instance in instances:
+            solve = ["solve", str(instance), "--solver", "model", "--model", args.model, "--trace", "--out", "-"]
             if args.radius is not None:
                 solve += ["--perception-radius", str(args.radius)]
             trace = json.loads(run(*solve).stdout)

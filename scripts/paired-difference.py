@@ -10,18 +10,20 @@ unpaired ones `c2t bench` prints and tells whether a gap between them is more th
 FAMILY is a preset such as T100U4 (Mixed at range 1.8, as `c2t bench --family T100U4`
 draws it: instances 0..N of the seed). A and B are `greedy` or a model file (`.c2t`),
 decoded greedily. It drives the c2t binary ($C2T, or the release build under
-$CARGO_TARGET_DIR, by default ~/.cache/c2t/target): `c2t generate`, then `c2t solve` per
-instance and solver.
+$CARGO_TARGET_DIR, by default ~/.cache/c2t/target): `c2t generate`, then `c2t solve` and
+`c2t validate` per instance and solver, so that each ATCR is the validator's and an invalid
+plan is an error.
 """
 
 import argparse
 import json
 import math
-import os
 import subprocess
 import sys
 import tempfile
 from pathlib import Path
+
+import c2tcli
 
 # Two-sided 95% quantiles of Student's t by degrees of freedom; beyond the table, the
 # normal quantile is within 0.01 of it.
@@ -49,14 +51,20 @@ def label(spec):
     return spec if spec == "greedy" else path.parent.name if path.name == "model.c2t" else path.stem
 
 
-def atcr(c2t, instance, args):
-    """The percentage of the instance's tasks that the solver's plan completes."""
-    out = subprocess.run([c2t, "solve", str(instance), *args], capture_output=True, text=True)
+def atcr(c2t, instance, args, folder):
+    """The solver's ATCR on the instance, as the validator reports it (a plan with
+    violations is an error)."""
+    plan = Path(folder) / "plan.json"
+    out = subprocess.run([c2t, "solve", str(instance), *args, "--out", str(plan)], capture_output=True, text=True)
     if out.returncode != 0:
         sys.exit(f"error: c2t solve {instance} {' '.join(args)}: {out.stderr.strip()}")
-    plan = json.loads(out.stdout)
-    tasks = len(json.loads(instance.read_text())["tasks"])
-    return 100.0 * sum(len(route) for route in plan["routes"]) / tasks
+    report = subprocess.run([c2t, "validate", str(instance), str(plan), "--json"], capture_output=True, text=True)
+    if report.returncode != 0:
+        sys.exit(f"error: c2t validate {instance}: {report.stderr.strip()}")
+    report = json.loads(report.stdout)
+    if report["violations"]:
+        sys.exit(f"error: {' '.join(args)} returned an invalid plan for {instance}: {report['violations']}")
+    return report["metrics"]["atcr"]
 
 
 def main():
@@ -69,16 +77,11 @@ def main():
     args = parser.parse_args()
     if args.count < 2:
         sys.exit("error: --count must be at least 2 for an interval")
-    target = os.environ.get("CARGO_TARGET_DIR", os.path.expanduser("~/.cache/c2t/target"))
-    c2t = os.environ.get("C2T", os.path.join(target, "release", "c2t"))
+    c2t = c2tcli.binary()
     a_args, b_args = solver_args(args.a), solver_args(args.b)
     with tempfile.TemporaryDirectory() as folder:
-        generate = [c2t, "generate", "--preset", args.family, "--count", str(args.count), "--seed", str(args.seed), "--out", folder]
-        out = subprocess.run(generate, capture_output=True, text=True)
-        if out.returncode != 0:
-            sys.exit(f"error: {' '.join(generate)}: {out.stderr.strip()}")
-        instances = sorted(Path(folder).glob("*.json"))
-        diffs = [atcr(c2t, i, a_args) - atcr(c2t, i, b_args) for i in instances]
+        instances = c2tcli.generate(c2t, args.family, args.count, args.seed, Path(folder) / "instances")
+        diffs = [atcr(c2t, i, a_args, folder) - atcr(c2t, i, b_args, folder) for i in instances]
     n = len(diffs)
     mean = sum(diffs) / n
     sd = math.sqrt(sum((d - mean) ** 2 for d in diffs) / (n - 1))
