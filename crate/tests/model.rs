@@ -11,21 +11,54 @@ use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
 use c2t::{generate, validate, EnvOptions, GeneratorConfig, Instance, Structure};
 use glam::DVec2;
+use std::sync::{Mutex, MutexGuard, PoisonError};
 
 fn device() -> Device {
     Device::flex()
 }
 
+/// The backend has one random generator for the whole process, and the tests of this file
+/// run in parallel: whoever draws from it (initializing weights, unseeded sampling) holds
+/// this lock, so that a test that seeds it gets the same weights on every run. Without it
+/// another test's draws could land between the seeding and the initialization.
+static GENERATOR: Mutex<()> = Mutex::new(());
+
+/// The generator, held; a test that failed while holding it does not poison the others.
+fn generator() -> MutexGuard<'static, ()> {
+    GENERATOR.lock().unwrap_or_else(PoisonError::into_inner)
+}
+
 /// A small network, so that the tests stay quick; the paper's sizes are the defaults.
+/// Initialized from a fixed seed, so that every run tests the same weights.
 fn small(variant: Variant) -> (PolicyConfig, PolicyNetwork) {
     small_on(variant, &device())
 }
 
 /// The small network on a given device (an autodiff one, for calibration).
 fn small_on(variant: Variant, device: &Device) -> (PolicyConfig, PolicyNetwork) {
-    let config = PolicyConfig::variant(variant).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2);
-    let network = config.init(device).unwrap();
+    small_seeded(variant, device, 0)
+}
+
+/// The small network initialized after seeding the generator with `seed`.
+fn small_seeded(variant: Variant, device: &Device, seed: u64) -> (PolicyConfig, PolicyNetwork) {
+    let config = small_config(variant);
+    let network = init_seeded(&config, device, seed);
     (config, network)
+}
+
+fn small_config(variant: Variant) -> PolicyConfig {
+    PolicyConfig::variant(variant).with_d_model(32).with_n_heads(4).with_d_ff(64).with_n_layers(2)
+}
+
+/// `config`'s network, initialized after seeding the generator with `seed`. Burn draws a
+/// parameter's initial values when it is first read, not when the module is built, so the
+/// parameters are read here, under the lock, rather than later beside other tests' draws.
+fn init_seeded(config: &PolicyConfig, device: &Device, seed: u64) -> PolicyNetwork {
+    let _generator = generator();
+    device.seed(seed);
+    let network = config.init(device).unwrap();
+    float_tensors(&network);
+    network
 }
 
 fn instances(count: u64, tasks: usize, uavs: usize) -> Vec<Instance> {
@@ -35,6 +68,20 @@ fn instances(count: u64, tasks: usize, uavs: usize) -> Vec<Instance> {
             generate(&GeneratorConfig::new(structure, tasks + i as usize, uavs + (i as usize % 2), 1.8), 11, i).unwrap()
         })
         .collect()
+}
+
+/// The helpers above are what makes every test of this file see the same weights on every
+/// run, whatever the other tests draw meanwhile: a seed gives one network, on the plain
+/// device and on its autodiff wrapper alike, and another seed another one.
+#[test]
+fn a_seed_gives_the_same_small_network_every_time() {
+    let weights = |device: &Device, seed| float_tensors(&small_seeded(Variant::C2tJa, device, seed).1.valid());
+    let first = weights(&device(), 3);
+    // Draws between two initializations do not move the second one.
+    small_seeded(Variant::AmJoint, &device(), 4);
+    assert!(first == weights(&device(), 3), "seed 3 gave two networks");
+    assert!(first == weights(&device().autodiff(), 3), "seed 3 gave another network on the autodiff device");
+    assert!(first != weights(&device(), 4), "seeds 3 and 4 gave the same network");
 }
 
 #[test]
@@ -63,7 +110,10 @@ fn every_decoded_plan_is_valid_for_every_variant_and_selection() {
         let (config, network) = small(variant);
         for selection in [Selection::Greedy, Selection::Sample] {
             for options in [EnvOptions::default(), EnvOptions::with_perception_radius(0.3).unwrap()] {
+                // Unseeded sampling draws from the shared generator.
+                let generator = matches!(selection, Selection::Sample).then(generator);
                 let decoded = decode(&network, &config, &refs, options, selection, false, &device()).unwrap();
+                drop(generator);
                 assert_eq!(decoded.rollouts.len(), batch.len());
                 for (instance, rollout) in batch.iter().zip(&decoded.rollouts) {
                     let report = validate(instance, &rollout.plan);
@@ -231,7 +281,10 @@ fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
     )
     .unwrap();
     for _ in 0..5 {
-        let decoded = decode(&network, &config, &[&instance], EnvOptions::default(), Selection::Sample, false, &device()).unwrap();
+        let decoded = {
+            let _generator = generator();
+            decode(&network, &config, &[&instance], EnvOptions::default(), Selection::Sample, false, &device()).unwrap()
+        };
         let plan = &decoded.rollouts[0].plan;
         assert!(validate(&instance, plan).is_valid());
         assert!(plan.routes.iter().flatten().all(|&t| t == 3), "{plan:?}");
@@ -242,10 +295,13 @@ fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
 fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let (config, _) = small(Variant::C2tJa);
     let autodiff = device().autodiff();
-    let network = config.init(&autodiff).unwrap();
+    let network = init_seeded(&config, &autodiff, 0);
     let batch = instances(2, 10, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let decoded = decode(&network, &config, &refs, EnvOptions::default(), Selection::Sample, false, &autodiff).unwrap();
+    let decoded = {
+        let _generator = generator();
+        decode(&network, &config, &refs, EnvOptions::default(), Selection::Sample, false, &autodiff).unwrap()
+    };
     let loss = decoded.log_probs.sum().neg();
     let grads = loss.backward();
     let params = burn::optim::GradientsParams::from_grads(grads, &network);
@@ -283,8 +339,7 @@ fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
     // them scores the same. Seeded, so that the test is the same every run.
     let (config, network, greedy) = (0..32)
         .find_map(|seed| {
-            device().seed(seed);
-            let (config, network) = small(Variant::C2tJa);
+            let (config, network) = small_seeded(Variant::C2tJa, &device(), seed);
             let greedy = greedy_decode(&network, &config, &refs, &device());
             greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network, greedy))
         })
@@ -356,7 +411,7 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
         })
         .collect();
     for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
-        let mut network = config.init(&autodiff).unwrap();
+        let mut network = init_seeded(&config, &autodiff, 0);
         let mut optimizer = AdamConfig::new().init();
         let mean = |network: &PolicyNetwork| -> f32 { teacher_log_probs(network, &config, &refs, &teachers, order, &autodiff).unwrap().mean().into_scalar() };
         let before = mean(&network);
@@ -369,7 +424,7 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
         assert!(after > before, "{order:?}: log-probability of the teacher plans: {before} before, {after} after");
     }
 
-    let network = config.init(&autodiff).unwrap();
+    let network = init_seeded(&config, &autodiff, 0);
     let mut broken = teachers[0].clone();
     broken.rounds[0].assignments[0].1 = batch[0].num_tasks() + 5;
     for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
@@ -404,7 +459,7 @@ fn a_weight_average_moves_each_tensor_towards_the_current_one() {
     let (_, loaded) = from_bytes(&saved, &device()).unwrap();
     assert_eq!(float_tensors(&c2t::model::average::move_average(network.valid(), &loaded, 0.25)), end);
     let wider = PolicyConfig { d_model: config.d_model * 2, d_ff: config.d_ff * 2, ..config.clone() };
-    let stranger = wider.init(&device()).unwrap();
+    let stranger = init_seeded(&wider, &device(), 0);
     let kept = float_tensors(&c2t::model::average::move_average(network.valid(), &stranger, 0.5));
     assert!(kept.iter().zip(&start).any(|(a, b)| a == b), "tensors of other shapes are kept");
 }
@@ -469,8 +524,7 @@ fn greedy_decode(network: &PolicyNetwork, config: &PolicyConfig, batch: &[&Insta
 fn network_doing_tasks(batch: &[&Instance], on: &Device) -> (PolicyConfig, PolicyNetwork) {
     (0..32)
         .find_map(|seed| {
-            device().seed(seed);
-            let (config, network) = small_on(Variant::C2tJa, on);
+            let (config, network) = small_seeded(Variant::C2tJa, on, seed);
             let greedy = greedy_decode(&network.valid(), &config, batch, &device());
             greedy.rollouts.iter().all(|r| r.reward > 0.0).then_some((config, network))
         })
