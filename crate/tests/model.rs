@@ -638,6 +638,9 @@ fn decoding_on_the_device_matches_decoding_with_the_core() {
     for selection in [Selection::Greedy, Selection::SampleSeeded(5)] {
         let core = decode(&network, &config, &refs, EnvOptions::default(), selection, false, &device()).unwrap();
         let on_device = decode_on_device(&network, &config, &refs, selection, &device()).unwrap();
+        // Episodes that end at once would compare nothing of the environments' dynamics.
+        let done: usize = core.rollouts.iter().map(|r| r.plan.routes.iter().map(Vec::len).sum::<usize>()).sum();
+        assert!(done >= refs.len(), "{selection:?}: {done} tasks done over {} instances", refs.len());
         for (b, (a, d)) in core.rollouts.iter().zip(&on_device.rollouts).enumerate() {
             assert_eq!(a.plan, d.plan, "instance {b}, {selection:?}");
             assert_eq!(a.trace, d.trace, "instance {b}, {selection:?}");
