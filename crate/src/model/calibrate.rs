@@ -82,7 +82,11 @@ fn calibrate(
     if batches.is_empty() || batches.iter().any(Vec::is_empty) {
         return Err(DecodeError::EmptyBatch);
     }
-    let mut net = network.valid().train();
+    // The copy takes BatchNorm's training path (an autodiff device, training flags on) but
+    // tracks no gradients: nothing is differentiated here, and burn 0.22 keeps the graph of
+    // a tracked forward until the next backward pass, which over a calibration at batch 64
+    // held some 12 GB.
+    let mut net = network.valid().train().no_grad();
     let encoder_momenta: Vec<f64> = net.encoder.batch_norms_mut().map(|norm| norm.momentum).collect();
     let decoder_momentum = net.decoder.batch_norm_mut().momentum;
 
