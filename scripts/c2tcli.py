@@ -19,9 +19,10 @@ def binary():
 
 
 def generate(c2t, family, count, seed, folder):
-    """Instances 0..count of `family` (a preset) from `seed`, written to `folder`, as
-    `c2t bench --family FAMILY --seed SEED` draws them; their paths, in order."""
-    command = [c2t, "generate", "--preset", family, "--count", str(count), "--seed", str(seed), "--out", str(folder)]
+    """Instances 0..count of `family` (a preset or T<m>U<n>[-<structure>][@<range>]) from
+    `seed`, written to `folder`, as `c2t bench --family FAMILY --seed SEED` draws them;
+    their paths, in order."""
+    command = [c2t, "generate", "--family", family, "--count", str(count), "--seed", str(seed), "--out", str(folder)]
     out = subprocess.run(command, capture_output=True, text=True)
     if out.returncode != 0:
         sys.exit(f"error: {' '.join(command)}: {out.stderr.strip()}")

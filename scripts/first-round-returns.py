@@ -6,7 +6,7 @@ statistics measured on other instances (calibration by round; models/README.md).
 
     scripts/first-round-returns.py MODEL FAMILY [--count N] [--seed S] [--radius R]
 
-MODEL is a .c2t file, FAMILY a preset such as T200U6. It drives the c2t binary
+MODEL is a .c2t file, FAMILY a family as `c2t bench --family` names it, such as T200U6. It drives the c2t binary
 ($C2T, or the release build under $CARGO_TARGET_DIR, by default ~/.cache/c2t/target):
 `c2t generate`, then `c2t solve --solver model --trace` per instance.
 """
@@ -23,7 +23,7 @@ import c2tcli
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("model")
-    parser.add_argument("family", help="a preset, for instance T200U6")
+    parser.add_argument("family", help="a family as c2t bench names it, for instance T200U6")
     parser.add_argument("--count", type=int, default=20)
     parser.add_argument("--seed", type=int, default=2026)
     parser.add_argument("--radius", type=float, help="perception radius (partial observability)")

@@ -7,8 +7,9 @@ unpaired ones `c2t bench` prints and tells whether a gap between them is more th
 
     scripts/paired-difference.py FAMILY A B [--count N] [--seed S]
 
-FAMILY is a preset such as T100U4 (Mixed at range 1.8, as `c2t bench --family T100U4`
-draws it: instances 0..N of the seed). A and B are `greedy` or a model file (`.c2t`),
+FAMILY is a family as `c2t bench --family` names it, a preset such as T100U4 (Mixed at
+range 1.8) or T<m>U<n>[-<structure>][@<range>] such as T120U4-long-chain@2.0, and the
+instances are those bench draws for it: instances 0..N of the seed. A and B are `greedy` or a model file (`.c2t`),
 decoded greedily. It drives the c2t binary ($C2T, or the release build under
 $CARGO_TARGET_DIR, by default ~/.cache/c2t/target): `c2t generate`, then `c2t solve` and
 `c2t validate` per instance and solver, so that each ATCR is the validator's and an invalid
@@ -69,7 +70,7 @@ def atcr(c2t, instance, args, folder):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("family", help="a preset, for instance T100U4")
+    parser.add_argument("family", help="a family as c2t bench names it, for instance T100U4 or T120U4-long-chain@2.0")
     parser.add_argument("a", help="`greedy` or a .c2t model file")
     parser.add_argument("b", help="`greedy` or a .c2t model file")
     parser.add_argument("--count", type=int, default=100)

@@ -154,6 +154,11 @@ struct GenerateArgs {
     /// A preset from `c2t presets`, for instance T100U4; other size flags override it.
     #[arg(long)]
     preset: Option<String>,
+    /// A family as `c2t bench --family` names it (a preset or T<m>U<n>[-<structure>][@<range>],
+    /// for instance T100U4-divergent@2.0): with the same --seed, the instances that bench
+    /// draws for it. Other size flags override it.
+    #[arg(long, conflicts_with = "preset")]
+    family: Option<String>,
     /// Dependency structure: mixed, long-chain, convergent or divergent.
     #[arg(long)]
     structure: Option<String>,
@@ -451,16 +456,17 @@ fn model_for(args: &SolverArgs) -> Result<Option<LoadedModel>, Failure> {
 }
 
 fn generator_config(args: &GenerateArgs) -> Result<GeneratorConfig, Failure> {
-    let mut config = match &args.preset {
-        Some(name) => Preset::find(name)?.config(),
-        None => {
+    let mut config = match (&args.preset, &args.family) {
+        (Some(name), _) => Preset::find(name)?.config(),
+        (None, Some(name)) => c2t::bench::Family::parse(name)?.config,
+        (None, None) => {
             let missing: Vec<&str> = [("--tasks", args.tasks.is_none()), ("--uavs", args.uavs.is_none())]
                 .iter()
                 .filter(|(_, absent)| *absent)
                 .map(|(flag, _)| *flag)
                 .collect();
             if !missing.is_empty() {
-                return Err(Failure(format!("without --preset, give {}", missing.join(" and "))));
+                return Err(Failure(format!("without --preset or --family, give {}", missing.join(" and "))));
             }
             GeneratorConfig::new(Structure::Mixed, 0, 0, 1.8)
         }

@@ -27,6 +27,25 @@ fn path(p: &Path) -> &str {
     p.to_str().unwrap()
 }
 
+/// `generate --family` names a family as `bench --family` does, its structure's default
+/// range included, so that scripts can draw any bench family's instances.
+#[test]
+fn generate_takes_a_family_as_bench_names_it() {
+    let dir = scratch("family");
+    let family = |args: &[&str], out: &Path| {
+        let mut all = vec!["generate", "--seed", "3", "--count", "2", "--out", path(out)];
+        all.extend_from_slice(args);
+        let output = c2t(&all);
+        assert!(output.status.success(), "{}", stderr(&output));
+        ["0", "1"].map(|i| std::fs::read_to_string(out.join(format!("T15U2-divergent-3-{i}.json"))).unwrap())
+    };
+    let named = family(&["--family", "T15U2-divergent"], &dir.join("named"));
+    let flags = family(&["--structure", "divergent", "--tasks", "15", "--uavs", "2", "--range", "2.0"], &dir.join("flags"));
+    assert_eq!(named, flags);
+    let other_range = family(&["--family", "T15U2-divergent@1.5"], &dir.join("range"));
+    assert_ne!(named, other_range);
+}
+
 #[test]
 fn generate_solve_validate_round_trip() {
     let dir = scratch("round-trip");
@@ -112,7 +131,11 @@ fn errors_go_to_stderr_with_a_failing_status() {
 
     let out = c2t(&["generate", "--tasks", "5"]);
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("without --preset, give --uavs"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("without --preset or --family, give --uavs"), "{}", stderr(&out));
+
+    let out = c2t(&["generate", "--family", "T20U2-sideways"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("sideways"), "{}", stderr(&out));
 
     let out = c2t(&["generate", "--preset", "T20U2", "--count", "2"]);
     assert!(!out.status.success());
