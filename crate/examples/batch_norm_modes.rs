@@ -10,9 +10,11 @@
 //!
 //! With `OUT.c2t`, the policy calibrated by round is written there as a model file, for
 //! `c2t bench` or the page. Calibration uses 16 batches of the run's data mix, as
-//! `c2t calibrate` does by default. At batch 64 and 100 tasks a C2T-JA calibration alone
-//! took about 13 GB here and all four modes in one process more than 24 GB; with
-//! `--by-round-only` the tool measures that mode alone.
+//! `c2t calibrate` does by default. With `--by-round-only` the tool measures that mode
+//! alone. (Before calibration and the batch-statistics mode stopped tracking gradients,
+//! whose autodiff graphs burn keeps until a backward pass that never comes here, a C2T-JA
+//! calibration at batch 64 and 100 tasks alone took about 13 GB, and the four modes in one
+//! process more than 24 GB.)
 
 use burn::prelude::*;
 use c2t::model::store::from_bytes;
@@ -62,7 +64,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     } else {
         let running = rate(&frozen, &device)?;
         let plain = rate(&calibrated(false)?.1, &device)?;
-        let batch = rate(&state.policy.valid().train(), &autodiff)?;
+        // The training path of BatchNorm (an autodiff device), tracking no gradients.
+        let batch = rate(&state.policy.valid().train().no_grad(), &autodiff)?;
         println!(
             "{path}, after epoch {epoch}: greedy validation ATCR {running:.2}% with running averages, {plain:.2}% calibrated, \
              {by_round:.2}% calibrated by round, {batch:.2}% with batch statistics"
