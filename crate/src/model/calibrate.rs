@@ -84,8 +84,8 @@ fn calibrate(
     }
     // The copy takes BatchNorm's training path (an autodiff device, training flags on) but
     // tracks no gradients: nothing is differentiated here, and burn 0.22 keeps the graph of
-    // a tracked forward until the next backward pass, which over a calibration at batch 64
-    // held some 12 GB.
+    // a tracked forward until the next backward pass: a calibration at batch 64 took the
+    // training process to 14.7 GB that way.
     let mut net = network.valid().train().no_grad();
     let encoder_momenta: Vec<f64> = net.encoder.batch_norms_mut().map(|norm| norm.momentum).collect();
     let decoder_momentum = net.decoder.batch_norm_mut().momentum;
