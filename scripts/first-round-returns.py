@@ -6,9 +6,9 @@ statistics measured on other instances (calibration by round; models/README.md).
 
     scripts/first-round-returns.py MODEL FAMILY [--count N] [--seed S] [--radius R]
 
-MODEL is a .c2t file, FAMILY a family as `c2t bench --family` names it, such as T200U6. It drives the c2t binary
-($C2T, or the release build under $CARGO_TARGET_DIR, by default ~/.cache/c2t/target):
-`c2t generate`, then `c2t solve --solver model --trace` per instance.
+MODEL is a .c2t file, FAMILY a family as `c2t bench --family` names it, such as T200U6.
+It drives the c2t binary ($C2T, or the release build under $CARGO_TARGET_DIR, by default
+~/.cache/c2t/target): `c2t generate`, then `c2t solve --solver model --trace` per instance.
 """
 
 import argparse

@@ -9,11 +9,11 @@ unpaired ones `c2t bench` prints and tells whether a gap between them is more th
 
 FAMILY is a family as `c2t bench --family` names it, a preset such as T100U4 (Mixed at
 range 1.8) or T<m>U<n>[-<structure>][@<range>] such as T120U4-long-chain@2.0, and the
-instances are those bench draws for it: instances 0..N of the seed. A and B are `greedy` or a model file (`.c2t`),
-decoded greedily. It drives the c2t binary ($C2T, or the release build under
-$CARGO_TARGET_DIR, by default ~/.cache/c2t/target): `c2t generate`, then `c2t solve` and
-`c2t validate` per instance and solver, so that each ATCR is the validator's and an invalid
-plan is an error.
+instances are those bench draws for it: instances 0..N of the seed. A and B are `greedy`
+or a model file (`.c2t`), decoded greedily. It drives the c2t binary ($C2T, or the
+release build under $CARGO_TARGET_DIR, by default ~/.cache/c2t/target): `c2t generate`,
+then `c2t solve` and `c2t validate` per instance and solver, so that each ATCR is the
+validator's and an invalid plan is an error.
 """
 
 import argparse
