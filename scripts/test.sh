@@ -8,7 +8,7 @@ set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
 
-bash scripts/install-deps.sh
+bash scripts/install-deps.sh all
 
 echo "== cargo test (release profile, target dir $CARGO_TARGET_DIR)"
 cargo test --release --workspace --locked --features c2t/exact

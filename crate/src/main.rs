@@ -984,82 +984,9 @@ fn run_bench(args: BenchArgs) -> Outcome {
     Ok(())
 }
 
-/// The MIME type of a served file, by extension.
-fn content_type(path: &Path) -> &'static str {
-    match path.extension().and_then(|e| e.to_str()).unwrap_or("") {
-        "html" => "text/html; charset=utf-8",
-        "js" | "mjs" => "text/javascript; charset=utf-8",
-        "css" => "text/css; charset=utf-8",
-        "json" => "application/json",
-        "wasm" => "application/wasm",
-        "svg" => "image/svg+xml",
-        "png" => "image/png",
-        "md" | "txt" | "toml" => "text/plain; charset=utf-8",
-        _ => "application/octet-stream",
-    }
-}
-
-/// Answers one HTTP/1.1 request: GET or HEAD of a file under `root`, nothing outside it.
-fn serve_one(root: &Path, stream: std::net::TcpStream) -> std::io::Result<()> {
-    use std::io::{BufRead, BufReader};
-    let mut reader = BufReader::new(stream.try_clone()?);
-    let mut request = String::new();
-    reader.read_line(&mut request)?;
-    loop {
-        let mut header = String::new();
-        if reader.read_line(&mut header)? == 0 || header == "\r\n" || header == "\n" {
-            break;
-        }
-    }
-    let mut parts = request.split_whitespace();
-    let (method, target) = (parts.next().unwrap_or(""), parts.next().unwrap_or("/"));
-    let path = target.split(['?', '#']).next().unwrap_or("/");
-    let mut file = root.to_path_buf();
-    let mut allowed = true;
-    for part in path.split('/').filter(|p| !p.is_empty()) {
-        if part == ".." || part.contains('\\') || part.starts_with('.') {
-            allowed = false;
-        }
-        file.push(part);
-    }
-    if path.ends_with('/') {
-        file.push("index.html");
-    }
-    let mut stream = stream;
-    let (status, body, kind) = if !matches!(method, "GET" | "HEAD") {
-        ("405 Method Not Allowed", b"only GET and HEAD".to_vec(), "text/plain")
-    } else if !allowed {
-        ("403 Forbidden", b"forbidden".to_vec(), "text/plain")
-    } else {
-        match std::fs::read(&file) {
-            Ok(bytes) => ("200 OK", bytes, content_type(&file)),
-            Err(_) => ("404 Not Found", b"not found".to_vec(), "text/plain"),
-        }
-    };
-    write!(stream, "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\nCache-Control: no-cache\r\nConnection: close\r\n\r\n", body.len())?;
-    if method != "HEAD" {
-        stream.write_all(&body)?;
-    }
-    stream.flush()
-}
-
 fn run_serve(args: ServeArgs) -> Outcome {
-    let root = args.root.canonicalize().map_err(|e| Failure(format!("{}: {e}", args.root.display())))?;
-    if !root.join("index.html").is_file() {
-        return Err(Failure(format!("{}: no index.html to serve (give the repository root with --root)", root.display())));
+    match c2t_serve::serve(&args.root, args.port) {
+        Ok(never) => match never {},
+        Err(e) => Err(Failure(e.to_string())),
     }
-    let listener = std::net::TcpListener::bind(("127.0.0.1", args.port)).map_err(|e| Failure(format!("port {}: {e}", args.port)))?;
-    let address = listener.local_addr()?;
-    println!("serving {} on http://{address}/", root.display());
-    std::io::stdout().flush()?;
-    for stream in listener.incoming() {
-        let Ok(stream) = stream else { continue };
-        let root = root.clone();
-        std::thread::spawn(move || {
-            if let Err(e) = serve_one(&root, stream) {
-                eprintln!("serve: {e}");
-            }
-        });
-    }
-    Ok(())
 }
