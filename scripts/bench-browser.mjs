@@ -31,7 +31,7 @@ try {
   const rows = await page.evaluate(async ({ sizes, instances, repeats, webgpu }) => {
     const core = await import('/pkg/c2t_web.js');
     await core.default();
-    const bytes = new Uint8Array(await (await fetch('/models/cpu-imitation-c2t-ja/model.c2t')).arrayBuffer());
+    const bytes = new Uint8Array(await (await fetch('/models/cpu-pomo-lowlr-c2t-ja/model.c2t')).arrayBuffer());
     const planner = await core.Planner.load(bytes, webgpu);
     const rows = [];
     for (const [name, tasks, uavs] of sizes) {

@@ -14,7 +14,7 @@ use c2t::model::decode::{decode, Selection};
 use c2t::model::store::from_bytes;
 use c2t::{EnvOptions, Instance};
 
-const MODEL: &[u8] = include_bytes!("../../models/cpu-imitation-c2t-ja/model.c2t");
+const MODEL: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
 const INSTANCE: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 
 /// The GPU, or `None` (with the reason printed) where the machine has none and none is

@@ -18,10 +18,14 @@ wasm_bindgen_test_configure!(run_in_browser);
 /// Written by `c2t generate --preset T20U2 --seed 7` (crate/tests/fixtures.rs checks that
 /// the native build still writes exactly this).
 const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
-const C2T_JA: &[u8] = include_bytes!("../../models/cpu-imitation-c2t-ja/model.c2t");
-const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-imitation-am-joint/model.c2t");
-/// A model whose decoder normalizes with frozen statistics (`frozen_decoder_statistics`).
-const FROZEN_C2T_JA: &[u8] = include_bytes!("../../models/cpu-frozen-c2t-ja/model.c2t");
+/// The index's C2T-JA; its decoder normalizes with frozen statistics
+/// (`frozen_decoder_statistics`).
+const C2T_JA: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
+const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-am-joint/model.c2t");
+/// The index's ablations; their decoders normalize with batch statistics.
+const NO_CGA: &[u8] = include_bytes!("../../models/cpu-imitation-no-cga/model.c2t");
+const NO_PHA: &[u8] = include_bytes!("../../models/cpu-imitation-no-pha/model.c2t");
+const NO_CE: &[u8] = include_bytes!("../../models/cpu-imitation-no-ce/model.c2t");
 
 #[wasm_bindgen_test]
 fn the_generator_gives_the_native_instance_for_a_seed() {
@@ -37,7 +41,14 @@ fn the_generator_gives_the_native_instance_for_a_seed() {
 fn the_shipped_weights_load_from_bytes() {
     c2t_web::start();
     let device = Device::flex();
-    for (bytes, cga, pha, frozen) in [(C2T_JA, true, true, None), (AM_JOINT, false, false, None), (FROZEN_C2T_JA, true, true, Some(true))] {
+    let models = [
+        (C2T_JA, true, true, Some(true)),
+        (AM_JOINT, false, false, Some(true)),
+        (NO_CGA, false, true, None),
+        (NO_PHA, true, false, None),
+        (NO_CE, true, true, None),
+    ];
+    for (bytes, cga, pha, frozen) in models {
         let (header, _network) = from_bytes(bytes, &device).unwrap();
         assert_eq!((header.config.use_cga, header.config.use_pha), (cga, pha));
         assert_eq!(header.config.frozen_decoder_statistics, frozen);
@@ -66,8 +77,8 @@ async fn cpu_and_webgpu_give_the_same_greedy_plan() {
         .init_async()
         .await
         .expect("the test browser gives a WebGPU adapter (Chromium with --enable-unsafe-webgpu)");
-    // The frozen model's decoder takes another normalization path.
-    for model in [C2T_JA, FROZEN_C2T_JA] {
+    // The ablation's decoder takes the other normalization path (batch statistics).
+    for model in [C2T_JA, NO_CE] {
         let cpu = greedy_plan(model, &Device::flex(), &instance).await;
         let gpu = greedy_plan(model, &webgpu, &instance).await;
         assert_eq!(cpu, gpu);
