@@ -1,4 +1,4 @@
-//! Problem instances and their `c2t-instance/1` JSON form (see `shared/FORMAT.md`).
+//! Problem instances and their `c2t-instance/1` JSON form (see `docs/FORMAT.md`).
 //!
 //! An [`Instance`] can only be built through [`Instance::new`] or [`Instance::from_json`],
 //! both of which validate, so every other module may rely on its invariants: node 0 is
@@ -14,7 +14,7 @@ use crate::json::{parse_with_path, JsonError};
 /// The value of the `format` field of an instance file.
 pub const INSTANCE_FORMAT: &str = "c2t-instance/1";
 
-/// The tolerance on range checks shared by the MDP and the validator (`shared/FORMAT.md`).
+/// The tolerance on range checks shared by the MDP and the validator (`docs/FORMAT.md`).
 pub const RANGE_TOLERANCE: f64 = 1e-9;
 
 /// Node index of the base station.

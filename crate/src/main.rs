@@ -89,7 +89,8 @@ struct BenchArgs {
     /// A method: [LABEL=]greedy | random | search | exact | model:FILE; a model may take
     /// ,samples=N, ,symmetries, ,radius=R (partial observability) and ,then-search=SECONDS
     /// (the search warm-started from the model's plan), the search and the exact solver
-    /// ,time=SECONDS, the search ,iterations=N. Repeat for several.
+    /// ,time=SECONDS, the search ,iterations=N (with time alone, time is its stop; with
+    /// both, the first reached). Repeat for several.
     #[arg(long = "solver", required_unless_present = "suite")]
     solvers: Vec<String>,
     /// Instances per family (default 100, or 10 for a suite).
@@ -126,6 +127,11 @@ struct TrainArgs {
     /// be the config's); the optimizer starts afresh.
     #[arg(long, conflicts_with = "resume")]
     init: Option<PathBuf>,
+    /// Train this network variant instead of the config's (c2t-ja, am-joint, no-cga,
+    /// no-pha, no-ce), so that one config trains each variant of a comparison. The run
+    /// folder's config.toml records the variant trained.
+    #[arg(long, conflicts_with = "resume")]
+    variant: Option<String>,
 }
 
 #[derive(Args)]
@@ -197,12 +203,15 @@ struct SolverArgs {
     /// With `--solver model`: decode all 8 symmetries of the square and keep the best plan.
     #[arg(long)]
     symmetries: bool,
-    /// With `--solver search`: stop after this many seconds (the best plan so far is kept).
+    /// With `--solver search` or `exact`: stop after this many seconds, keeping the best
+    /// plan so far. Given alone, it is the search's only stop; given with `--iterations`,
+    /// the search stops at whichever limit it reaches first.
     #[arg(long)]
     time_limit: Option<f64>,
-    /// With `--solver search`: stop after this many iterations.
-    #[arg(long, default_value_t = 2000)]
-    iterations: usize,
+    /// With `--solver search`: stop after this many iterations (deterministic for `--seed`).
+    /// Default: 2000 when no `--time-limit` is given, no limit when one is.
+    #[arg(long)]
+    iterations: Option<usize>,
     /// With `--solver search`: start from this plan (a model's, say) instead of the greedy one.
     #[arg(long)]
     warm_start: Option<PathBuf>,
@@ -405,11 +414,24 @@ fn load_model(path: &Path) -> Result<LoadedModel, Failure> {
     Ok(LoadedModel { header, network, device })
 }
 
+/// The search's iteration limit: the one given, else none when a time limit is the stop,
+/// else the default.
+fn search_iterations(iterations: Option<usize>, time_limit: Option<f64>) -> usize {
+    match (iterations, time_limit) {
+        (Some(n), _) => n,
+        (None, Some(_)) => usize::MAX,
+        (None, None) => c2t::search::SearchOptions::default().iterations,
+    }
+}
+
 /// Builds the solver the flags name; `seed` feeds the randomized ones.
 fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Result<Solver, Failure> {
     let name = SolverName::parse(&args.solver).map_err(Failure)?;
     if name != SolverName::Model && (args.model.is_some() || args.samples > 0 || args.symmetries) {
         return Err(Failure("--model, --samples and --symmetries go with --solver model".into()));
+    }
+    if name != SolverName::Search && args.iterations.is_some() {
+        return Err(Failure("--iterations goes with --solver search".into()));
     }
     if !matches!(name, SolverName::Search | SolverName::Exact) && (args.time_limit.is_some() || args.warm_start.is_some()) {
         return Err(Failure("--time-limit and --warm-start go with --solver search or exact".into()));
@@ -431,7 +453,7 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
             if name == SolverName::Exact {
                 return exact_solver(args.time_limit, warm);
             }
-            let options = c2t::search::SearchOptions { iterations: args.iterations, seed, ..Default::default() };
+            let options = c2t::search::SearchOptions { iterations: search_iterations(args.iterations, args.time_limit), seed, ..Default::default() };
             Solver::Search(options, warm)
         }
         SolverName::Model => {
@@ -755,8 +777,12 @@ fn run_train(args: TrainArgs) -> Outcome {
             return Err(Failure(format!("{} already holds a run: pass --resume to continue it", args.out.display())));
         }
         let path = args.config.as_ref().expect("clap requires --config without --resume");
-        let config = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
+        let mut config = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
             .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
+        if let Some(variant) = &args.variant {
+            c2t::model::Variant::parse(variant).map_err(|e| Failure(format!("--variant: {e}")))?;
+            config.variant = variant.clone();
+        }
         write_atomic(&args.out.join("config.toml"), &config.to_toml())?;
         let start = match &args.init {
             Some(path) => Some(std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?),
@@ -803,6 +829,7 @@ fn bench_solver(spec: &str) -> Result<BenchMethod, Failure> {
     let kind = parts.next().unwrap_or_default();
     let mut options = InferenceOptions::default();
     let mut search = c2t::search::SearchOptions::default();
+    let mut iterations = None;
     let mut time_limit = None;
     let (mut radius, mut then_search) = (None, None);
     let number = |n: &str| n.parse::<f64>().ok().filter(|x| x.is_finite() && *x > 0.0);
@@ -819,12 +846,13 @@ fn bench_solver(spec: &str) -> Result<BenchMethod, Failure> {
                 time_limit = Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: time must be positive seconds")))?)
             }
             Some(("iterations", n)) if kind == "search" => {
-                search.iterations = n.parse().map_err(|_| Failure(format!("--solver {spec}: iterations must be a number")))?
+                iterations = Some(n.parse().map_err(|_| Failure(format!("--solver {spec}: iterations must be a number")))?)
             }
             None if option == "symmetries" => options.symmetries = true,
             _ => return Err(Failure(format!("--solver {spec}: unknown option {option:?}"))),
         }
     }
+    search.iterations = search_iterations(iterations, time_limit);
     let solver = match kind.split_once(':') {
         Some(("model", path)) => Solver::Model(Box::new(load_model(Path::new(path))?), options),
         _ if options != InferenceOptions::default() => {

@@ -1,4 +1,4 @@
-//! Plans (`c2t-plan/1`, the contract of `shared/FORMAT.md`) and traces (`c2t-trace/1`,
+//! Plans (`c2t-plan/1`, the contract of `docs/FORMAT.md`) and traces (`c2t-trace/1`,
 //! this project's own format for animating a plan round by round).
 
 use serde::{Deserialize, Serialize};

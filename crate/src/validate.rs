@@ -1,7 +1,7 @@
 //! The plan validator and plan metrics.
 //!
 //! This module checks a plan against an instance straight from the semantics of
-//! `shared/FORMAT.md`, without using the MDP, so that the two implementations check each
+//! `docs/FORMAT.md`, without using the MDP, so that the two implementations check each
 //! other: every plan any policy or solver returns must pass here. It reports every
 //! violation it finds, not only the first.
 

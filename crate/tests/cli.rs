@@ -232,6 +232,29 @@ fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
     assert!(stderr(&out).contains("go with --solver search"), "{}", stderr(&out));
 }
 
+/// A time limit given alone is the search's stop: the default iteration limit, which a tiny
+/// instance reaches in milliseconds, does not cut it short. Given both, the search stops at
+/// the first limit it reaches.
+#[test]
+fn a_time_limit_alone_is_the_searchs_stop() {
+    let dir = scratch("time-limit");
+    let instance = dir.join("i.json");
+    let out = c2t(&["generate", "--tasks", "6", "--uavs", "2", "--seed", "5"]);
+    std::fs::write(&instance, &out.stdout).unwrap();
+    let timed = |args: &[&str]| {
+        let started = std::time::Instant::now();
+        let out = c2t(args);
+        assert!(out.status.success(), "{}", stderr(&out));
+        started.elapsed().as_secs_f64()
+    };
+    let seconds = timed(&["solve", path(&instance), "--solver", "search", "--time-limit", "0.6"]);
+    assert!(seconds >= 0.6, "the search stopped after {seconds} s of a 0.6 s limit");
+    let seconds = timed(&["solve", path(&instance), "--solver", "search", "--time-limit", "60", "--iterations", "50"]);
+    assert!(seconds < 30.0, "50 iterations should stop the search long before 60 s; it took {seconds} s");
+    let out = c2t(&["solve", path(&instance), "--solver", "greedy", "--iterations", "50"]);
+    assert!(stderr(&out).contains("--iterations goes with --solver search"), "{}", stderr(&out));
+}
+
 #[cfg(feature = "exact")]
 #[test]
 fn the_exact_solver_reports_optimality_on_a_small_instance() {

@@ -140,12 +140,9 @@ pub struct DecoderConfig {
 /// round alike, and a network that leans on the per-round normalization then decodes
 /// differently at inference than in training. These hold the mean batch statistics of each
 /// round instead, measured by calibration ([`crate::model::calibrate`]); rounds beyond the
-/// last measured use the last. They hold only for instances like the calibration batches:
-/// a model calibrated by round on instances of up to 100 tasks sent UAVs home in round 1,
-/// before any task, on a third of the instances of 200 tasks and under partial
-/// observability, where plain calibration of the same weights did not
-/// (`models/cpu-prefix-c2t-ja/CARD.md`). The norm's own scale and shift are applied after
-/// them.
+/// last measured use the last. They hold only for instances like the calibration batches
+/// (docs/TRAINING.md measures how a model calibrated by round fails on larger ones). The
+/// norm's own scale and shift are applied after them.
 #[derive(Module, Debug)]
 pub struct RoundNorm {
     /// `[rounds, d_model]`: row `r` is round `r + 1`'s mean.
