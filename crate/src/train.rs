@@ -1037,6 +1037,33 @@ uavs = 2
 range = 1.8
 "#;
 
+    /// A family the untrained network plays badly and a small one can learn: few tasks
+    /// and a short range, so that the order of the tasks decides how many get done.
+    const LEARNABLE: &str = r#"
+seed = 21
+epochs = 6
+instances_per_epoch = 64
+batch_size = 16
+validation_instances = 32
+learning_rate = 1e-3
+baseline = "BASELINE"
+
+[model]
+d_model = 16
+n_heads = 2
+d_ff = 32
+n_layers = 1
+
+[[data]]
+structure = "mixed"
+tasks = 8
+uavs = 2
+range = 1.2
+"#;
+
+    /// Points of validation ATCR the learning test asks for over the untrained network.
+    const LEARNING_MARGIN: f64 = 5.0;
+
     /// Collects every gradient as plain numbers, by parameter.
     struct Collect<'a>(&'a GradientsParams, Vec<Vec<f32>>);
 
@@ -1097,6 +1124,102 @@ range = 1.8
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7")).unwrap_err().to_string().contains("must not exceed batch_size"));
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "shared_views = 9")).unwrap_err().to_string().contains("between 2 and 8"));
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0")).unwrap_err().to_string().contains("workers must be at least 1"));
+    }
+
+    /// The log-probability `policy` gives each episode (its trace's picks, in the order
+    /// they were made), scored on the training device as the loss scores it.
+    fn episode_log_probs(policy: &PolicyNetwork, policy_config: &PolicyConfig, views: &[Instance], rollouts: &[crate::policy::Rollout], device: &Device) -> Vec<f64> {
+        let refs: Vec<&Instance> = views.iter().collect();
+        let traces: Vec<crate::plan::Trace> = rollouts.iter().map(|r| r.trace.clone()).collect();
+        let log_probs = crate::model::decode::teacher_log_probs(policy, policy_config, &refs, &traces, TeacherOrder::Trace, device).unwrap();
+        log_probs.detach().into_data().try_to_vec::<f32>().unwrap().into_iter().map(f64::from).collect()
+    }
+
+    /// One REINFORCE step moves probability towards the episodes that beat their baseline.
+    /// With the shared baseline, the step's own sampled episodes change log-probability so
+    /// that their advantage-weighted sum rises and the episodes above their instance's mean
+    /// gain more than those below it. And one episode alone, given a positive advantage,
+    /// becomes more likely, given a negative one less. A flipped sign, or a loss whose
+    /// gradient does not reach the policy, fails this.
+    #[test]
+    fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
+        let views_per = 4;
+        let text = CONFIG.replace("workers = 2", &format!("workers = 1\nbaseline = \"shared\"\nshared_views = {views_per}\nlearning_rate = 1e-3"));
+        let config = TrainConfig::from_toml(&text).unwrap();
+        let device = Device::flex();
+        let policy_config = config.policy_config().unwrap();
+        let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
+        let instances = training_batch(&config, 1, 0).unwrap();
+        let state = initial_state(&config, &device).unwrap();
+        let step = BatchStep { config: &config, policy_config: &policy_config, baseline: &state.baseline, imitation: false, batch_seed: 11, training: &training, inference: &inference };
+
+        // The episodes the step samples: the same views, seed and device.
+        let views: Vec<Instance> = instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
+        let refs: Vec<&Instance> = views.iter().collect();
+        let sampled = step.decode(&state.policy, &refs, Selection::SampleSeeded(derive_seed(11, 0)), &training).unwrap();
+        let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
+        let advantages = shared_advantages(&rates, views_per);
+        assert!(advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9), "no episode differs from its baseline: {rates:?}");
+        let before = episode_log_probs(&state.policy, &policy_config, &views, &sampled.rollouts, &training);
+        let (_, grads, _, means) = step.run(&state.policy, &instances).unwrap();
+        let expected_means: Vec<f64> = rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
+        assert_eq!(means, expected_means, "the step sampled other episodes than the test replays");
+        let TrainState { policy, mut optimizer, .. } = state;
+        let policy = optimizer.step(config.learning_rate, policy, grads);
+        let after = episode_log_probs(&policy, &policy_config, &views, &sampled.rollouts, &training);
+        let change: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
+        let weighted: f64 = advantages.iter().zip(&change).map(|(a, c)| a * c).sum();
+        assert!(weighted > 0.0, "the advantage-weighted log-probability fell: {weighted} (advantages {advantages:?}, changes {change:?})");
+        let mean_change = |above: bool| {
+            let picked: Vec<f64> = advantages.iter().zip(&change).filter(|(a, _)| if above { **a > 1e-9 } else { **a < -1e-9 }).map(|(_, c)| *c).collect();
+            picked.iter().sum::<f64>() / picked.len() as f64
+        };
+        assert!(mean_change(true) > mean_change(false), "above-baseline episodes gained {} and below-baseline ones {}", mean_change(true), mean_change(false));
+
+        for sign in [1.0, -1.0] {
+            let state = initial_state(&config, &device).unwrap();
+            let one = &views[..1];
+            let sampled = step.decode(&state.policy, &[&one[0]], Selection::SampleSeeded(5), &training).unwrap();
+            let before = episode_log_probs(&state.policy, &policy_config, one, &sampled.rollouts, &training)[0];
+            let loss = reinforce_loss(&[sign], sampled.log_probs, &training);
+            let grads = GradientsParams::from_grads(loss.backward(), &state.policy);
+            let TrainState { policy, mut optimizer, .. } = state;
+            let policy = optimizer.step(config.learning_rate, policy, grads);
+            let after = episode_log_probs(&policy, &policy_config, one, &sampled.rollouts, &training)[0];
+            assert!((after - before) * sign > 0.0, "advantage {sign}: the episode's log-probability went from {before} to {after}");
+        }
+    }
+
+    /// Records each epoch's validation ATCR; keeps no files.
+    struct Recorder(Vec<f64>);
+
+    impl TrainObserver for Recorder {
+        fn now(&self) -> f64 {
+            0.0
+        }
+        fn batch_done(&mut self, _: BatchProgress) {}
+        fn epoch_done(&mut self, _: &TrainConfig, _: &TrainState, record: &EpochRecord) -> Result<(), TrainError> {
+            self.0.push(record.validation_atcr);
+            Ok(())
+        }
+    }
+
+    /// REINFORCE learns: on a family where the untrained network wastes its range, a few
+    /// seeded epochs of either baseline raise the greedy validation ATCR by a clear
+    /// margin over the untrained network's, on the same validation set.
+    #[test]
+    fn reinforce_learns_a_learnable_family_with_either_baseline() {
+        for baseline in ["greedy-rollout", "shared"] {
+            let config = TrainConfig::from_toml(&LEARNABLE.replace("BASELINE", baseline)).unwrap();
+            let device = Device::flex();
+            let state = initial_state(&config, &device).unwrap();
+            // The initial state's baseline is the untrained network, validated greedily.
+            let untrained = 100.0 * state.baseline_validation.iter().sum::<f64>() / state.baseline_validation.len() as f64;
+            let mut recorder = Recorder(Vec::new());
+            train(&config, state, &device, &mut recorder).unwrap();
+            let best = recorder.0.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+            assert!(best >= untrained + LEARNING_MARGIN, "{baseline}: validation ATCR {:?} against {untrained:.2} untrained", recorder.0);
+        }
     }
 
     /// Started from the policy's own greedy plans, whole or after some of their rounds,

@@ -1,9 +1,10 @@
 //! The policy network on a GPU through wgpu (feature `wgpu`): the same greedy plans as on
 //! the CPU, and training runs there too.
 //!
-//! Without a wgpu adapter these tests say so and pass, unless `C2T_REQUIRE_GPU` is set:
-//! `scripts/test.sh` sets it and points wgpu at Chromium's SwiftShader (a Vulkan driver
-//! on the CPU), so in the test suite they always run. SwiftShader is slow: keep them tiny.
+//! These tests need a wgpu adapter, so they are ignored unless asked for:
+//! `scripts/test-gpu.sh` runs them with `--ignored` (pointing wgpu at Chromium's
+//! SwiftShader, a Vulkan driver on the CPU, where the machine has no GPU), and then a
+//! machine where no adapter opens fails them. `scripts/test.sh` does not build them.
 #![cfg(feature = "wgpu")]
 
 use std::process::Command;
@@ -17,22 +18,15 @@ use c2t::{EnvOptions, Instance};
 const MODEL: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
 const INSTANCE: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 
-/// The GPU, or `None` (with the reason printed) where the machine has none and none is
-/// required.
-fn gpu() -> Option<Device> {
-    match DeviceChoice::Gpu.open() {
-        Ok(device) => Some(device),
-        Err(e) if std::env::var_os("C2T_REQUIRE_GPU").is_some() => panic!("C2T_REQUIRE_GPU is set, but {e}"),
-        Err(e) => {
-            eprintln!("skipped: {e}");
-            None
-        }
-    }
+/// The GPU; a test asked to run without one fails, saying why.
+fn gpu() -> Device {
+    DeviceChoice::Gpu.open().unwrap_or_else(|e| panic!("the GPU tests need a wgpu adapter: {e}"))
 }
 
 #[test]
+#[ignore = "needs a wgpu adapter: scripts/test-gpu.sh runs it"]
 fn cpu_and_wgpu_give_the_same_greedy_plan() {
-    let Some(gpu) = gpu() else { return };
+    let gpu = gpu();
     let instance = Instance::from_json(INSTANCE).unwrap();
     let mut outcomes = Vec::new();
     for device in [Device::flex(), gpu] {
@@ -47,10 +41,9 @@ fn cpu_and_wgpu_give_the_same_greedy_plan() {
 }
 
 #[test]
+#[ignore = "needs a wgpu adapter: scripts/test-gpu.sh runs it"]
 fn training_runs_on_the_gpu() {
-    if gpu().is_none() {
-        return;
-    }
+    gpu();
     let dir = std::env::temp_dir().join(format!("c2t-gpu-train-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&dir);
     std::fs::create_dir_all(&dir).unwrap();
