@@ -61,7 +61,7 @@ fn generate_solve_validate_round_trip() {
         assert!(out.status.success(), "{}", stderr(&out));
         let out = c2t(&["validate", path(&instance), path(&plan)]);
         assert!(out.status.success(), "{}", stderr(&out));
-        assert!(stdout(&out).contains("valid"), "{}", stdout(&out));
+        assert_eq!(stdout(&out).lines().last(), Some("valid"), "{}", stdout(&out));
     }
     // A trace validates too, and carries the plan.
     let trace = dir.join("trace.json");
@@ -188,14 +188,22 @@ fn every_suite_runs_at_a_tiny_count() {
         assert!(json["machine"]["cpu"].is_string());
         let rows = json["rows"].as_array().unwrap();
         assert_eq!(rows.len(), methods, "{suite}: {rows:?}");
-        // The shipped models are in the index; only the ablations may be missing.
+        // The shipped models are in the index; only the ablations may be missing. Every
+        // method that ran solved the one instance with an ATCR that is a percentage, and
+        // at least one of them completed tasks.
+        let mut best: f64 = 0.0;
         for row in rows {
             let method = row["method"].as_str().unwrap();
             match row.get("failed") {
                 Some(reason) => assert!(method.starts_with("w/o") && reason.as_str().unwrap().contains("model index"), "{suite}: {row}"),
-                None => assert!(row["atcr"]["mean"].as_f64().unwrap() >= 0.0, "{suite}: {row}"),
+                None => {
+                    let atcr = row["atcr"]["mean"].as_f64().unwrap();
+                    assert!((0.0..=100.0).contains(&atcr) && row["atcr"]["n"] == 1, "{suite}: {row}");
+                    best = best.max(atcr);
+                }
             }
         }
+        assert!(best > 0.0, "{suite}: no method completed a task: {rows:?}");
     }
     let out = c2t(&["bench", "--suite", "tables"]);
     assert!(stderr(&out).contains("unknown suite \"tables\""), "{}", stderr(&out));

@@ -178,16 +178,38 @@ fn the_encoder_is_equivariant_to_task_order() {
     }
 }
 
+/// The 8 symmetries are 8 different maps of the square onto itself that keep every
+/// distance; the network sees them as different instances (greedy decoding of the views
+/// and sampling give different plans, so best-of-N has candidates to choose from), and
+/// the best of them is a valid plan no worse than greedy decoding.
 #[test]
 fn symmetries_preserve_distances_and_inference_options_only_improve() {
     let instance = &instances(1, 30, 3)[0];
+    let mut images = Vec::new();
     for k in 0..8 {
         let t = transformed(instance, k);
         for (a, b) in [(0, 1), (3, 17), (29, 30)] {
             assert!((t.distance(a, b) - instance.distance(a, b)).abs() < 1e-12);
         }
+        let p = c2t::model::decode::symmetry(glam::DVec2::new(0.1, 0.3), k);
+        assert!((0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y), "symmetry {k} leaves the square: {p}");
+        images.push(p);
+    }
+    for i in 0..8 {
+        for j in 0..i {
+            assert!(images[i].distance(images[j]) > 1e-9, "symmetries {j} and {i} map (0.1, 0.3) alike");
+        }
     }
     let (config, network) = small(Variant::C2tJa);
+    let views: Vec<Instance> = (0..8).map(|k| transformed(instance, k)).collect();
+    let refs: Vec<&Instance> = views.iter().collect();
+    let greedy_views = greedy_decode(&network, &config, &refs, &device());
+    let distinct = |plans: Vec<&c2t::Plan>| plans.iter().enumerate().filter(|(i, p)| !plans[..*i].contains(*p)).count();
+    assert!(distinct(greedy_views.rollouts.iter().map(|r| &r.plan).collect()) > 1, "the 8 views decode to one plan");
+    let sampled: Vec<_> = (0..4)
+        .map(|s| decode(&network, &config, &[instance], EnvOptions::default(), Selection::SampleSeeded(s), false, &device()).unwrap())
+        .collect();
+    assert!(distinct(sampled.iter().map(|d| &d.rollouts[0].plan).collect()) > 1, "4 samples gave one plan");
     let greedy = plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
     let options = InferenceOptions { samples: 4, symmetries: true };
     let best = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();

@@ -85,37 +85,65 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
     (history, plans, log_probs)
 }
 
+/// A checkpoint with its wall times taken out: the JSON header without the history's
+/// `seconds`, and the policy, baseline, optimizer and average blobs as bytes.
+fn checkpoint_without_times(out: &Path) -> (serde_json::Value, Vec<u8>) {
+    let bytes = std::fs::read(out.join("checkpoint.c2tckpt")).unwrap();
+    let length = u32::from_le_bytes(bytes[..4].try_into().unwrap()) as usize;
+    let mut header: serde_json::Value = serde_json::from_slice(&bytes[4..4 + length]).unwrap();
+    for record in header["history"].as_array_mut().unwrap() {
+        record.as_object_mut().unwrap().remove("seconds");
+    }
+    (header, bytes[4 + length..].to_vec())
+}
+
+fn epochs_written(out: &Path) -> usize {
+    std::fs::read_to_string(out.join("metrics.jsonl")).map_or(0, |text| text.lines().count())
+}
+
+/// A run killed (SIGKILL) right after each epoch's checkpoint in turn, and resumed, ends
+/// where a run that was never interrupted ends: the same history, greedy plans, model file
+/// byte for byte, and checkpoint (wall times aside).
 #[test]
-fn a_run_killed_mid_epoch_and_resumed_matches_an_uninterrupted_one() {
+fn a_run_killed_after_any_epoch_and_resumed_matches_an_uninterrupted_one() {
+    use std::os::unix::process::ExitStatusExt;
     let dir = scratch("kill");
     let config = dir.join("config.toml");
     // Two data-parallel workers: their threads must not make the run depend on timing. The
     // weight average is part of the state a resumed run must restore.
     std::fs::write(&config, CONFIG.replace("teacher_iterations = 20", "teacher_iterations = 20\nworkers = 2\naverage_decay = 0.9")).unwrap();
+    let epochs = TrainConfig::from_toml(&std::fs::read_to_string(&config).unwrap()).unwrap().epochs;
 
     let whole = dir.join("whole");
     assert!(train(&whole, &config, false).wait().unwrap().success());
-
-    // Kill the second run as soon as its first checkpoint lands, so that it dies inside
-    // a later epoch, then resume it (twice if the kill came before the first checkpoint).
-    let broken = dir.join("broken");
-    let mut child = train(&broken, &config, false);
-    let started = Instant::now();
-    while !broken.join("checkpoint.c2tckpt").exists() && started.elapsed() < Duration::from_secs(120) {
-        std::thread::sleep(Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
-    let resumed = train(&broken, &config, true).wait().unwrap();
-    assert!(resumed.success());
-
     let (history, plans, _) = outcome(&whole);
     assert_eq!(plans.len(), 8, "the policy's plans and the weight average's");
+    assert_eq!(history.len(), epochs);
     assert!(history.iter().all(|record| record["validation_atcr"].is_number()));
-    assert_eq!(outcome(&whole), outcome(&broken));
-    let model = std::fs::read(broken.join("model.c2t")).unwrap();
-    assert!(from_bytes(&model, &Device::flex()).is_ok());
-    assert!(broken.join("curves.svg").is_file());
+
+    for kill_after in 1..epochs {
+        // Kill as soon as epoch `kill_after`'s files land, so that the run dies inside the
+        // next epoch, then resume it.
+        let broken = dir.join(format!("broken-{kill_after}"));
+        let mut child = train(&broken, &config, false);
+        let started = Instant::now();
+        while epochs_written(&broken) < kill_after && started.elapsed() < Duration::from_secs(300) {
+            std::thread::sleep(Duration::from_millis(2));
+        }
+        child.kill().unwrap();
+        let status = child.wait().unwrap();
+        assert_eq!(status.signal(), Some(9), "after epoch {kill_after}: the run was not killed ({status})");
+        let written = epochs_written(&broken);
+        assert!((kill_after..epochs).contains(&written), "killed after epoch {kill_after}, {written} of {epochs} epochs were written");
+        assert!(train(&broken, &config, true).wait().unwrap().success());
+
+        assert_eq!(outcome(&whole), outcome(&broken), "killed after epoch {kill_after}");
+        let model = std::fs::read(broken.join("model.c2t")).unwrap();
+        assert_eq!(model, std::fs::read(whole.join("model.c2t")).unwrap(), "killed after epoch {kill_after}: the model files differ");
+        assert!(from_bytes(&model, &Device::flex()).is_ok());
+        assert_eq!(checkpoint_without_times(&whole), checkpoint_without_times(&broken), "killed after epoch {kill_after}");
+        assert!(broken.join("curves.svg").is_file());
+    }
 }
 
 #[test]
