@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The whole test suite: unit, integration and property tests of every crate (the exact
+# The whole test suite: the formatting check; unit, integration and property tests of every crate (the exact
 # solver included); the wasm build of the core compared byte for byte with the native
 # build; the wasm-bindgen tests of the browser build in headless Chromium (generator,
 # shipped weights, CPU against WebGPU); and the end-to-end suite that drives the planner
@@ -9,6 +9,9 @@ cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
 
 bash scripts/install-deps.sh all
+
+echo "== cargo fmt --check (rustfmt.toml)"
+cargo fmt --all --check
 
 echo "== cargo test (release profile, target dir $CARGO_TARGET_DIR)"
 cargo test --release --workspace --locked --features c2t/exact

@@ -28,7 +28,9 @@ fn greedy_inference(c: &mut Criterion) {
         let refs: Vec<&Instance> = batch_instances.iter().collect();
         group.throughput(Throughput::Elements(batch));
         group.bench_with_input(BenchmarkId::new(preset, format!("batch{batch}")), &refs, |b, refs| {
-            b.iter(|| decode(&network, &config, refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap())
+            b.iter(|| {
+                decode(&network, &config, refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap()
+            })
         });
         // The same decoding with the environment on the device (`decode_on_device`).
         group.bench_with_input(BenchmarkId::new(preset, format!("batch{batch}-device-env")), &refs, |b, refs| {

@@ -40,7 +40,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     // The validation set cycles through the data mix, so every `families`-th instance is
     // of one family.
     let families = config.data.len().max(1);
-    let groups: Vec<Vec<Instance>> = (0..families).map(|g| all.iter().skip(g).step_by(families).cloned().collect()).collect();
+    let groups: Vec<Vec<Instance>> =
+        (0..families).map(|g| all.iter().skip(g).step_by(families).cloned().collect()).collect();
     let rate = |network: &PolicyNetwork, device: &Device| -> Result<f64, Box<dyn std::error::Error>> {
         let mut rates = Vec::new();
         for group in &groups {

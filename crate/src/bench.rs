@@ -26,7 +26,11 @@ impl Family {
         if let Ok(preset) = Preset::find(text) {
             return Ok(Self { name: preset.name.to_string(), config: preset.config() });
         }
-        let bad = || GeneratorError::BadParameter(format!("family {text:?}: expected a preset or T<m>U<n>[-<structure>][@<range>]"));
+        let bad = || {
+            GeneratorError::BadParameter(format!(
+                "family {text:?}: expected a preset or T<m>U<n>[-<structure>][@<range>]"
+            ))
+        };
         let (body, range) = match text.split_once('@') {
             Some((body, range)) => (body, Some(range.parse::<f64>().map_err(|_| bad())?)),
             None => (text, None),
@@ -104,7 +108,9 @@ impl Suite {
         let model = |variant: &str| models.iter().find(|m| m.variant == variant);
         let with_model = |variant: &str, label: &str, options: &str| match model(variant) {
             Some(m) => SuiteMethod { spec: format!("{label}=model:{}{options}", m.file), missing: None },
-            None => SuiteMethod { spec: label.to_string(), missing: Some(format!("no {variant} model in the model index")) },
+            None => {
+                SuiteMethod { spec: label.to_string(), missing: Some(format!("no {variant} model in the model index")) }
+            }
         };
         let plain = |spec: String| SuiteMethod { spec, missing: None };
         match self {
@@ -128,7 +134,11 @@ impl Suite {
             Suite::Observability => {
                 let mut methods = vec![with_model("c2t-ja", "C2T-JA static", "")];
                 for radius in ["0.5", "0.4", "0.3", "0.2"] {
-                    methods.push(with_model("c2t-ja", &format!("C2T-JA radius {radius}"), &format!(",radius={radius}")));
+                    methods.push(with_model(
+                        "c2t-ja",
+                        &format!("C2T-JA radius {radius}"),
+                        &format!(",radius={radius}"),
+                    ));
                 }
                 methods
             }

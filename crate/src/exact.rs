@@ -150,7 +150,9 @@ mod mip {
     /// Why the MIP could not be solved.
     #[derive(Debug, Clone, PartialEq, thiserror::Error)]
     pub enum MipError {
-        #[error("the model would have {arcs} arc variables (limit {limit}): the instance is too large for the exact solver")]
+        #[error(
+            "the model would have {arcs} arc variables (limit {limit}): the instance is too large for the exact solver"
+        )]
         TooLarge { arcs: usize, limit: usize },
         #[error("HiGHS failed: {0}")]
         Highs(String),
@@ -169,7 +171,11 @@ mod mip {
         };
         // Count the arcs first, to refuse a model that cannot be built.
         let arcs: usize = (0..n)
-            .map(|u| (1..=last).map(|_| (0..m1).map(|i| (0..m1).filter(|&j| reachable(u, i, j)).count()).sum::<usize>()).sum::<usize>())
+            .map(|u| {
+                (1..=last)
+                    .map(|_| (0..m1).map(|i| (0..m1).filter(|&j| reachable(u, i, j)).count()).sum::<usize>())
+                    .sum::<usize>()
+            })
             .sum();
         if arcs > options.max_arcs {
             return Err(MipError::TooLarge { arcs, limit: options.max_arcs });
@@ -180,7 +186,9 @@ mod mip {
         let mut x: Vec<Vec<Vec<Option<Col>>>> = vec![vec![vec![None; m1]; last + 1]; n];
         let mut x_index: Vec<Vec<Vec<usize>>> = vec![vec![vec![usize::MAX; m1]; last + 1]; n];
         let mut values: Vec<f64> = Vec::new();
-        let warm_at = |u: usize, k: usize| -> usize { warm.and_then(|p| p.routes.get(u)).and_then(|r| r.get(k - 1)).copied().unwrap_or(BASE) };
+        let warm_at = |u: usize, k: usize| -> usize {
+            warm.and_then(|p| p.routes.get(u)).and_then(|r| r.get(k - 1)).copied().unwrap_or(BASE)
+        };
         for u in 0..n {
             for k in 1..=last {
                 for i in 0..m1 {
@@ -211,7 +219,11 @@ mod mip {
                         continue;
                     }
                     for j in 0..m1 {
-                        if x[u][k][j].is_none() || !reachable(u, i, j) || (i == j && i != BASE) || (k > 1 && i == BASE && j != BASE) {
+                        if x[u][k][j].is_none()
+                            || !reachable(u, i, j)
+                            || (i == j && i != BASE)
+                            || (k > 1 && i == BASE && j != BASE)
+                        {
                             continue;
                         }
                         let col = problem.add_integer_column(0.0, 0.0..=1.0);
@@ -251,7 +263,8 @@ mod mip {
         }
         let x = &x;
         for i in 1..m1 {
-            let row: Vec<(Col, f64)> = (0..n).flat_map(|u| (1..=last).filter_map(move |k| x[u][k][i])).map(|c| (c, 1.0)).collect();
+            let row: Vec<(Col, f64)> =
+                (0..n).flat_map(|u| (1..=last).filter_map(move |k| x[u][k][i])).map(|c| (c, 1.0)).collect();
             problem.add_row(..=1.0, &row);
         }
         for &(a, b) in instance.dependencies() {
@@ -287,7 +300,9 @@ mod mip {
         let mut routes = vec![Vec::new(); n];
         for (u, route) in routes.iter_mut().enumerate() {
             for k in 1..=rounds {
-                if let Some(i) = (1..m1).find(|&i| x[u][k][i].is_some() && columns.get(x_index[u][k][i]).is_some_and(|&v| v > 0.5)) {
+                if let Some(i) =
+                    (1..m1).find(|&i| x[u][k][i].is_some() && columns.get(x_index[u][k][i]).is_some_and(|&v| v > 0.5))
+                {
                     route.push(i);
                 }
             }
@@ -298,12 +313,21 @@ mod mip {
             if let Some(start) = warm.filter(|p| validate(instance, p).is_valid()) {
                 // HiGHS found nothing better than the start before its limit.
                 let objective = validate(instance, start).metrics.reward;
-                return Ok(MipResult { plan: start.clone(), status, objective, bound: instance.total_reward(), gap: 1.0, rounds, variables });
+                return Ok(MipResult {
+                    plan: start.clone(),
+                    status,
+                    objective,
+                    bound: instance.total_reward(),
+                    gap: 1.0,
+                    rounds,
+                    variables,
+                });
             }
             return Err(MipError::Invalid(report.violations[0].to_string()));
         }
         let objective = report.metrics.reward;
-        let bound = solved.double_info_value(c"mip_dual_bound").unwrap_or(instance.total_reward()).min(instance.total_reward());
+        let bound =
+            solved.double_info_value(c"mip_dual_bound").unwrap_or(instance.total_reward()).min(instance.total_reward());
         let bound = if status == MipStatus::Optimal { objective } else { bound.max(objective) };
         let gap = if bound > 0.0 { (bound - objective) / bound } else { 0.0 };
         Ok(MipResult { plan, status, objective, bound, gap, rounds, variables })
@@ -357,7 +381,11 @@ mod tests {
             let best = validate(&instance, &exhaustive(&instance)).metrics.reward;
             assert_eq!(exact.status, MipStatus::Optimal, "instance {k}");
             assert!(validate(&instance, &exact.plan).is_valid());
-            assert!((exact.objective - best).abs() < 1e-9, "instance {k}: MIP {} vs exhaustive {best}", exact.objective);
+            assert!(
+                (exact.objective - best).abs() < 1e-9,
+                "instance {k}: MIP {} vs exhaustive {best}",
+                exact.objective
+            );
             assert!(exact.gap.abs() < 1e-9);
             // A warm start changes nothing about the optimum.
             let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();

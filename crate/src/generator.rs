@@ -55,7 +55,8 @@ pub enum Structure {
 
 impl Structure {
     /// All structures, in the paper's table order.
-    pub const ALL: [Structure; 4] = [Structure::Mixed, Structure::Divergent, Structure::Convergent, Structure::LongChain];
+    pub const ALL: [Structure; 4] =
+        [Structure::Mixed, Structure::Divergent, Structure::Convergent, Structure::LongChain];
 
     /// The name used on the command line and in instance names.
     pub fn name(self) -> &'static str {
@@ -450,18 +451,23 @@ fn build_dependencies(config: &GeneratorConfig, placed: &[Placed], rng: &mut Rng
                 }
                 match rng.below(3) {
                     0 => {
-                        for dependent in pick(rng, placed, anchor, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0) {
+                        for dependent in
+                            pick(rng, placed, anchor, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0)
+                        {
                             graph.link(anchor, dependent);
                         }
                     }
                     1 => {
                         let fan = rng.between(2, config.max_fan);
-                        for dependent in pick(rng, placed, anchor, regions.outward(anchor), fan, |c| graph.in_degree[c] == 0) {
+                        for dependent in
+                            pick(rng, placed, anchor, regions.outward(anchor), fan, |c| graph.in_degree[c] == 0)
+                        {
                             graph.link(anchor, dependent);
                         }
                     }
                     _ => {
-                        let Some(&dependent) = pick(rng, placed, anchor, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0).first()
+                        let Some(&dependent) =
+                            pick(rng, placed, anchor, regions.outward(anchor), 1, |c| graph.in_degree[c] == 0).first()
                         else {
                             continue;
                         };
@@ -508,9 +514,8 @@ impl DependencyStats {
                 depth[next] = depth[next].max(depth[node] + 1);
             }
         }
-        let involved = (1..=m)
-            .filter(|&t| !instance.prerequisites(t).is_empty() || !instance.successors(t).is_empty())
-            .count();
+        let involved =
+            (1..=m).filter(|&t| !instance.prerequisites(t).is_empty() || !instance.successors(t).is_empty()).count();
         Self {
             dependencies: instance.dependencies().len(),
             involved_fraction: if m == 0 { 0.0 } else { involved as f64 / m as f64 },

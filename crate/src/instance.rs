@@ -160,11 +160,7 @@ impl Instance {
             Err(FormatCheck::Unknown(found)) => return Err(InstanceError::UnknownFormat { found }),
         }
         let file: InstanceFile = parse_with_path(text)?;
-        let tasks = file
-            .tasks
-            .iter()
-            .map(|t| Task { pos: DVec2::from_array(t.pos), reward: t.reward })
-            .collect();
+        let tasks = file.tasks.iter().map(|t| Task { pos: DVec2::from_array(t.pos), reward: t.reward }).collect();
         let uavs = file.uavs.iter().map(|u| Uav { range: u.range }).collect();
         Self::validated(file.name, DVec2::from_array(file.base), tasks, &file.dependencies, uavs)
     }
@@ -323,7 +319,9 @@ impl Instance {
     /// A 64-bit FNV-1a hash of the instance's JSON form: equal instances have equal
     /// fingerprints on every platform, which lets tests compare builds cheaply.
     pub fn fingerprint(&self) -> u64 {
-        self.to_json().bytes().fold(0xcbf2_9ce4_8422_2325, |hash, byte| (hash ^ u64::from(byte)).wrapping_mul(0x100_0000_01b3))
+        self.to_json()
+            .bytes()
+            .fold(0xcbf2_9ce4_8422_2325, |hash, byte| (hash ^ u64::from(byte)).wrapping_mul(0x100_0000_01b3))
     }
 
     /// A copy with another name.

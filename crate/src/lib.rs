@@ -30,7 +30,12 @@ pub mod validate;
 
 /// Finds the element of `all` whose `name` is `text`, or says which names there are. The
 /// enums named on the command line (solvers, model variants) share it.
-pub(crate) fn parse_name<T: Copy>(text: &str, all: &[T], name: impl Fn(T) -> &'static str, what: &str) -> Result<T, String> {
+pub(crate) fn parse_name<T: Copy>(
+    text: &str,
+    all: &[T],
+    name: impl Fn(T) -> &'static str,
+    what: &str,
+) -> Result<T, String> {
     all.iter().copied().find(|&t| name(t) == text).ok_or_else(|| {
         let names: Vec<&str> = all.iter().map(|&t| name(t)).collect();
         format!("unknown {what} {text:?}: expected one of {}", names.join(", "))

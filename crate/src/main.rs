@@ -9,12 +9,12 @@ use std::time::Instant;
 use clap::{Args, Parser, Subcommand};
 
 use c2t::generator::DependencyStats;
-use c2t::rng::derive_seed;
 use c2t::model::backend::DeviceChoice;
 use c2t::model::decode::InferenceOptions;
+use c2t::rng::derive_seed;
 use c2t::{
-    generate, solve_with_stop, validate, EnvOptions, GeneratorConfig, Instance, LoadedModel, Plan, Preset, Solver, SolverName,
-    Structure, Summary,
+    generate, solve_with_stop, validate, EnvOptions, GeneratorConfig, Instance, LoadedModel, Plan, Preset, Solver,
+    SolverName, Structure, Summary,
 };
 
 #[derive(Parser)]
@@ -352,7 +352,11 @@ fn exact_solver(_: Option<f64>, _: Option<Plan>) -> Result<Solver, Failure> {
 /// For `c2t solve --solver exact`: solves, and prints the MIP's status, objective, bound
 /// and gap on stderr. `None` for the other solvers.
 #[cfg(feature = "exact")]
-fn solve_exact_reporting(instance: &Instance, env: EnvOptions, solver: &Solver) -> Result<Option<c2t::Rollout>, Failure> {
+fn solve_exact_reporting(
+    instance: &Instance,
+    env: EnvOptions,
+    solver: &Solver,
+) -> Result<Option<c2t::Rollout>, Failure> {
     if let Solver::Exact(options, warm) = solver {
         let start = c2t::solve::start_plan(instance, env, warm.as_ref())?;
         let started = Instant::now();
@@ -433,7 +437,9 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
     if name != SolverName::Search && args.iterations.is_some() {
         return Err(Failure("--iterations goes with --solver search".into()));
     }
-    if !matches!(name, SolverName::Search | SolverName::Exact) && (args.time_limit.is_some() || args.warm_start.is_some()) {
+    if !matches!(name, SolverName::Search | SolverName::Exact)
+        && (args.time_limit.is_some() || args.warm_start.is_some())
+    {
         return Err(Failure("--time-limit and --warm-start go with --solver search or exact".into()));
     }
     Ok(match name {
@@ -443,7 +449,10 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
             let warm = match &args.warm_start {
                 Some(path) => {
                     let text = read_input(&path.to_string_lossy())?;
-                    Some(Plan::from_plan_or_trace_json(&text).map_err(|e| Failure(format!("{}: {e}", path.display())))?)
+                    Some(
+                        Plan::from_plan_or_trace_json(&text)
+                            .map_err(|e| Failure(format!("{}: {e}", path.display())))?,
+                    )
                 }
                 None => None,
             };
@@ -453,11 +462,17 @@ fn build_solver(args: &SolverArgs, seed: u64, model: Option<&LoadedModel>) -> Re
             if name == SolverName::Exact {
                 return exact_solver(args.time_limit, warm);
             }
-            let options = c2t::search::SearchOptions { iterations: search_iterations(args.iterations, args.time_limit), seed, ..Default::default() };
+            let options = c2t::search::SearchOptions {
+                iterations: search_iterations(args.iterations, args.time_limit),
+                seed,
+                ..Default::default()
+            };
             Solver::Search(options, warm)
         }
         SolverName::Model => {
-            let model = model.ok_or_else(|| Failure(format!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)")))?;
+            let model = model.ok_or_else(|| {
+                Failure(format!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)"))
+            })?;
             let options = InferenceOptions { samples: args.samples, symmetries: args.symmetries };
             Solver::Model(Box::new(model.clone()), options)
         }
@@ -557,7 +572,10 @@ fn run_solve(args: SolveArgs) -> Outcome {
     if let Some(warm) = warm_start_of(&solver) {
         let report = validate(&instance, warm);
         if !report.is_valid() {
-            return Err(Failure(format!("--warm-start: the plan is not valid for this instance: {}", report.violations[0])));
+            return Err(Failure(format!(
+                "--warm-start: the plan is not valid for this instance: {}",
+                report.violations[0]
+            )));
         }
     }
     let outcome = match solve_exact_reporting(&instance, options, &solver)? {
@@ -572,13 +590,17 @@ fn run_solve(args: SolveArgs) -> Outcome {
     let text = if args.trace { outcome.trace.to_json() } else { outcome.plan.to_json() };
     write_output(&args.out, &text)?;
     let m = &report.metrics;
-    eprintln!("{}: {solver_name}: ATCR {:.2}% ({} of {} tasks), {} rounds", args.instance, m.atcr, m.tasks_done, m.tasks, m.rounds);
+    eprintln!(
+        "{}: {solver_name}: ATCR {:.2}% ({} of {} tasks), {} rounds",
+        args.instance, m.atcr, m.tasks_done, m.tasks, m.rounds
+    );
     Ok(())
 }
 
 fn run_validate(args: ValidateArgs) -> Outcome {
     let instance = read_instance(&args.instance)?;
-    let plan = Plan::from_plan_or_trace_json(&read_input(&args.plan)?).map_err(|e| Failure(format!("{}: {e}", args.plan)))?;
+    let plan =
+        Plan::from_plan_or_trace_json(&read_input(&args.plan)?).map_err(|e| Failure(format!("{}: {e}", args.plan)))?;
     let report = validate(&instance, &plan);
     if args.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
@@ -587,7 +609,10 @@ fn run_validate(args: ValidateArgs) -> Outcome {
         if !plan.instance.is_empty() && plan.instance != instance.name() {
             eprintln!("warning: the plan is for instance {:?}, the instance is {:?}", plan.instance, instance.name());
         }
-        println!("ATCR {:.2}%: {} of {} tasks, reward {}, {} rounds", m.atcr, m.tasks_done, m.tasks, m.reward, m.rounds);
+        println!(
+            "ATCR {:.2}%: {} of {} tasks, reward {}, {} rounds",
+            m.atcr, m.tasks_done, m.tasks, m.reward, m.rounds
+        );
         for (u, (d, r)) in m.distance.iter().zip(&m.remaining).enumerate() {
             println!("  UAV {u}: {} tasks, distance {d:.4}, remaining {r:.4}", plan.routes[u].len());
         }
@@ -636,7 +661,11 @@ fn run_eval(args: EvalArgs) -> Outcome {
         seconds.push(start.elapsed().as_secs_f64());
         let report = validate(&instance, &outcome.plan);
         if !report.is_valid() {
-            return Err(Failure(format!("{}: solver {solver_name} produced an invalid plan: {}", file.display(), report.violations[0])));
+            return Err(Failure(format!(
+                "{}: solver {solver_name} produced an invalid plan: {}",
+                file.display(),
+                report.violations[0]
+            )));
         }
         atcr.push(report.metrics.atcr);
     }
@@ -717,7 +746,8 @@ impl c2t::train::TrainObserver for RunFolder {
         );
         // The checkpoint first: everything else can be rebuilt from it.
         self.write("checkpoint.c2tckpt", &c2t::train::checkpoint_bytes(config, state)?)?;
-        let metrics: String = state.history.iter().map(|r| serde_json::to_string(r).expect("records serialize") + "\n").collect();
+        let metrics: String =
+            state.history.iter().map(|r| serde_json::to_string(r).expect("records serialize") + "\n").collect();
         self.write("metrics.jsonl", metrics.as_bytes())?;
         let curve = |name, f: fn(&c2t::train::EpochRecord) -> f64| c2t::plot::Series {
             name,
@@ -741,7 +771,13 @@ impl c2t::train::TrainObserver for RunFolder {
         // accepted it: its epoch and validation ATCR are those of the last acceptance.
         let accepted = state.history.iter().rev().find(|r| r.baseline_updated);
         metadata.insert("epochs".to_string(), accepted.map_or(0, |r| r.epoch).to_string());
-        metadata.insert("validation_atcr".to_string(), format!("{:.3}", if record.baseline_updated { record.validation_atcr } else { record.baseline_validation_atcr }));
+        metadata.insert(
+            "validation_atcr".to_string(),
+            format!(
+                "{:.3}",
+                if record.baseline_updated { record.validation_atcr } else { record.baseline_validation_atcr }
+            ),
+        );
         if config.calibration_batches > 0 {
             metadata.insert("batch_norm".to_string(), c2t::train::calibration_note(config, config.calibration_batches));
         }
@@ -757,13 +793,19 @@ fn run_train(args: TrainArgs) -> Outcome {
     let checkpoint = args.out.join("checkpoint.c2tckpt");
     let (config, state) = if args.resume {
         let bytes = std::fs::read(&checkpoint).map_err(|e| Failure(format!("{}: {e}", checkpoint.display())))?;
-        let (saved, state) = c2t::train::restore(&bytes, &device).map_err(|e| Failure(format!("{}: {e}", checkpoint.display())))?;
+        let (saved, state) =
+            c2t::train::restore(&bytes, &device).map_err(|e| Failure(format!("{}: {e}", checkpoint.display())))?;
         if let Some(path) = &args.config {
             let given = c2t::train::TrainConfig::from_toml(&read_input(&path.to_string_lossy())?)
                 .map_err(|e| Failure(format!("{}: {e}", path.display())))?;
             given.check_extends(&saved, state.epoch).map_err(|e| Failure(format!("{}: {e}", path.display())))?;
             if given != saved {
-                eprintln!("extending {} to {} epochs ({} of imitation)", args.out.display(), given.epochs, given.imitation_epochs);
+                eprintln!(
+                    "extending {} to {} epochs ({} of imitation)",
+                    args.out.display(),
+                    given.epochs,
+                    given.imitation_epochs
+                );
                 write_atomic(&args.out.join("config.toml"), &given.to_toml())?;
             }
             eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
@@ -788,8 +830,12 @@ fn run_train(args: TrainArgs) -> Outcome {
             Some(path) => Some(std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?),
             None => None,
         };
-        let state = c2t::train::initial_state_from(&config, start.as_deref(), &device)
-            .map_err(|e| Failure(match &args.init { Some(path) => format!("{}: {e}", path.display()), None => e.to_string() }))?;
+        let state = c2t::train::initial_state_from(&config, start.as_deref(), &device).map_err(|e| {
+            Failure(match &args.init {
+                Some(path) => format!("{}: {e}", path.display()),
+                None => e.to_string(),
+            })
+        })?;
         (config, state)
     };
     let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
@@ -835,18 +881,28 @@ fn bench_solver(spec: &str) -> Result<BenchMethod, Failure> {
     let number = |n: &str| n.parse::<f64>().ok().filter(|x| x.is_finite() && *x > 0.0);
     for option in parts {
         match option.split_once('=') {
-            Some(("radius", r)) => radius = Some(number(r).ok_or_else(|| Failure(format!("--solver {spec}: radius must be a positive distance")))?),
+            Some(("radius", r)) => {
+                radius = Some(
+                    number(r).ok_or_else(|| Failure(format!("--solver {spec}: radius must be a positive distance")))?,
+                )
+            }
             Some(("then-search", t)) if kind.starts_with("model:") => {
-                then_search = Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: then-search must be positive seconds")))?)
+                then_search = Some(
+                    number(t)
+                        .ok_or_else(|| Failure(format!("--solver {spec}: then-search must be positive seconds")))?,
+                )
             }
             Some(("samples", n)) => {
-                options.samples = n.parse().map_err(|_| Failure(format!("--solver {spec}: samples must be a number")))?
+                options.samples =
+                    n.parse().map_err(|_| Failure(format!("--solver {spec}: samples must be a number")))?
             }
             Some(("time", t)) if kind == "search" || kind == "exact" => {
-                time_limit = Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: time must be positive seconds")))?)
+                time_limit =
+                    Some(number(t).ok_or_else(|| Failure(format!("--solver {spec}: time must be positive seconds")))?)
             }
             Some(("iterations", n)) if kind == "search" => {
-                iterations = Some(n.parse().map_err(|_| Failure(format!("--solver {spec}: iterations must be a number")))?)
+                iterations =
+                    Some(n.parse().map_err(|_| Failure(format!("--solver {spec}: iterations must be a number")))?)
             }
             None if option == "symmetries" => options.symmetries = true,
             _ => return Err(Failure(format!("--solver {spec}: unknown option {option:?}"))),
@@ -887,7 +943,11 @@ fn suite_models(index: &Path) -> Result<Vec<c2t::bench::SuiteModel>, Failure> {
     Ok(parsed
         .models
         .into_iter()
-        .map(|m| c2t::bench::SuiteModel { variant: m.id, label: m.label, file: root.join(&m.file).to_string_lossy().into_owned() })
+        .map(|m| c2t::bench::SuiteModel {
+            variant: m.id,
+            label: m.label,
+            file: root.join(&m.file).to_string_lossy().into_owned(),
+        })
         .collect())
 }
 
@@ -895,7 +955,12 @@ fn suite_models(index: &Path) -> Result<Vec<c2t::bench::SuiteModel>, Failure> {
 fn machine() -> serde_json::Value {
     let cpu = std::fs::read_to_string("/proc/cpuinfo")
         .ok()
-        .and_then(|info| info.lines().find(|l| l.starts_with("model name")).and_then(|l| l.split(':').nth(1)).map(|m| m.trim().to_string()))
+        .and_then(|info| {
+            info.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|m| m.trim().to_string())
+        })
         .unwrap_or_else(|| "unknown".into());
     let threads = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
     serde_json::json!({ "cpu": cpu, "threads": threads, "os": std::env::consts::OS, "arch": std::env::consts::ARCH, "backend": device_choice().backend() })
@@ -938,16 +1003,20 @@ fn run_bench(args: BenchArgs) -> Outcome {
                     other => other.clone(),
                 };
                 let start = Instant::now();
-                let solved = solve_with_stop(instance, env, &solver, &mut stopwatch(method.time_limit, false)).and_then(|outcome| match method.then_search {
-                    // The search plans with full information, from the model's plan.
-                    Some(limit) => solve_with_stop(
-                        instance,
-                        EnvOptions::default(),
-                        &Solver::Search(c2t::search::SearchOptions { iterations: usize::MAX, ..Default::default() }, Some(outcome.plan)),
-                        &mut stopwatch(Some(limit), false),
-                    ),
-                    None => Ok(outcome),
-                });
+                let solved = solve_with_stop(instance, env, &solver, &mut stopwatch(method.time_limit, false))
+                    .and_then(|outcome| match method.then_search {
+                        // The search plans with full information, from the model's plan.
+                        Some(limit) => solve_with_stop(
+                            instance,
+                            EnvOptions::default(),
+                            &Solver::Search(
+                                c2t::search::SearchOptions { iterations: usize::MAX, ..Default::default() },
+                                Some(outcome.plan),
+                            ),
+                            &mut stopwatch(Some(limit), false),
+                        ),
+                        None => Ok(outcome),
+                    });
                 let outcome = match solved {
                     Ok(outcome) => outcome,
                     Err(e) => {
@@ -961,7 +1030,11 @@ fn run_bench(args: BenchArgs) -> Outcome {
                 seconds.push(start.elapsed().as_secs_f64());
                 let report = validate(instance, &outcome.plan);
                 if !report.is_valid() {
-                    return Err(Failure(format!("{}: {label} produced an invalid plan: {}", instance.name(), report.violations[0])));
+                    return Err(Failure(format!(
+                        "{}: {label} produced an invalid plan: {}",
+                        instance.name(),
+                        report.violations[0]
+                    )));
                 }
                 atcr.push(report.metrics.atcr);
             }

@@ -107,7 +107,9 @@ pub enum Infeasible {
     Done { task: usize },
     #[error("task {task} waits for prerequisites {missing:?}")]
     Locked { task: usize, missing: Vec<usize> },
-    #[error("task {task} is out of reach of UAV {uav}: the leg and the way home need {needed:.6}, {remaining:.6} remains")]
+    #[error(
+        "task {task} is out of reach of UAV {uav}: the leg and the way home need {needed:.6}, {remaining:.6} remains"
+    )]
     OutOfRange { uav: usize, task: usize, needed: f64, remaining: f64 },
     #[error("task {task} is not known to the team yet")]
     Unknown { task: usize },
@@ -474,7 +476,12 @@ impl<'a> Env<'a> {
                 .state
                 .uavs
                 .iter()
-                .map(|u| UavSnapshot { node: u.node, pos: u.pos.to_array(), remaining: u.remaining(), returned: u.returned })
+                .map(|u| UavSnapshot {
+                    node: u.node,
+                    pos: u.pos.to_array(),
+                    remaining: u.remaining(),
+                    returned: u.returned,
+                })
                 .collect(),
         });
         Ok(self.rounds.last().expect("just pushed"))

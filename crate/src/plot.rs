@@ -84,7 +84,10 @@ pub fn line_chart(title: &str, x_label: &str, y_label: &str, series: &[Series<'_
             .filter(|p| p.0.is_finite() && p.1.is_finite() && (!log_y || p.1 > 0.0))
             .map(|&(x, y)| format!("{:.1},{:.1}", sx(x), sy(transform(y))))
             .collect();
-        svg += &format!("<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" points=\"{}\"/>\n", path.join(" "));
+        svg += &format!(
+            "<polyline fill=\"none\" stroke=\"{colour}\" stroke-width=\"2\" points=\"{}\"/>\n",
+            path.join(" ")
+        );
         for point in &path {
             let (x, y) = point.split_once(',').unwrap_or(("0", "0"));
             svg += &format!("<circle cx=\"{x}\" cy=\"{y}\" r=\"2.5\" fill=\"{colour}\"/>\n");
@@ -112,7 +115,10 @@ mod tests {
             "t <1>",
             "epoch",
             "ATCR",
-            &[Series { name: "a", points: vec![(1.0, 2.0), (2.0, 3.0)] }, Series { name: "b", points: vec![(1.0, 5.0)] }],
+            &[
+                Series { name: "a", points: vec![(1.0, 2.0), (2.0, 3.0)] },
+                Series { name: "b", points: vec![(1.0, 5.0)] },
+            ],
             false,
         );
         assert!(svg.starts_with("<svg") && svg.contains("t &lt;1&gt;") && svg.matches("<polyline").count() == 2);

@@ -31,12 +31,7 @@ impl Rng {
     /// A generator whose whole stream is fixed by `seed`.
     pub fn seed_from(seed: u64) -> Self {
         let mut x = seed;
-        let state = [
-            split_mix(&mut x),
-            split_mix(&mut x),
-            split_mix(&mut x),
-            split_mix(&mut x),
-        ];
+        let state = [split_mix(&mut x), split_mix(&mut x), split_mix(&mut x), split_mix(&mut x)];
         Self { state }
     }
 

@@ -64,8 +64,13 @@ const DISTANCE_WEIGHT: f64 = 1e-3;
 impl Solution {
     fn from_routes(instance: &Instance, routes: Vec<Vec<usize>>) -> Self {
         let count = routes.len();
-        let mut solution =
-            Self { place: vec![None; instance.num_nodes()], lengths: vec![0.0; count], routes, fixed: vec![0; count], closed: vec![false; count] };
+        let mut solution = Self {
+            place: vec![None; instance.num_nodes()],
+            lengths: vec![0.0; count],
+            routes,
+            fixed: vec![0; count],
+            closed: vec![false; count],
+        };
         solution.reindex(instance);
         solution
     }
@@ -290,7 +295,13 @@ impl Solution {
     /// Whether `route` may take the order `trial` (the same tasks, or with one task swapped
     /// in from another route, whose own round is given by `elsewhere`): every prerequisite
     /// strictly earlier and every visited dependent strictly later, and the range kept.
-    fn route_fits(&self, instance: &Instance, route: usize, trial: &[usize], elsewhere: &dyn Fn(usize) -> Option<usize>) -> bool {
+    fn route_fits(
+        &self,
+        instance: &Instance,
+        route: usize,
+        trial: &[usize],
+        elsewhere: &dyn Fn(usize) -> Option<usize>,
+    ) -> bool {
         if route_length(instance, trial.iter().copied()) > instance.uavs()[route].range + RANGE_TOLERANCE {
             return false;
         }
@@ -342,7 +353,9 @@ impl Solution {
                 }
                 let delta = |route: usize, position: usize, old: usize, new: usize| {
                     let (before, after) = self.around(route, position);
-                    instance.distance(before, new) + instance.distance(new, after) - instance.distance(before, old) - instance.distance(old, after)
+                    instance.distance(before, new) + instance.distance(new, after)
+                        - instance.distance(before, old)
+                        - instance.distance(old, after)
                 };
                 if delta(ra, pa, a, b) + delta(rb, pb, b, a) >= -1e-12 {
                     continue;
@@ -355,9 +368,13 @@ impl Solution {
                     _ if t == b => Some(pa + 1),
                     _ => self.round(t),
                 };
-                let outside_a = |t: usize| if self.place[t].is_some_and(|(r, _)| r == ra) && t != a { None } else { swapped(t) };
-                let outside_b = |t: usize| if self.place[t].is_some_and(|(r, _)| r == rb) && t != b { None } else { swapped(t) };
-                if self.route_fits(instance, ra, &trial_a, &outside_a) && self.route_fits(instance, rb, &trial_b, &outside_b) {
+                let outside_a =
+                    |t: usize| if self.place[t].is_some_and(|(r, _)| r == ra) && t != a { None } else { swapped(t) };
+                let outside_b =
+                    |t: usize| if self.place[t].is_some_and(|(r, _)| r == rb) && t != b { None } else { swapped(t) };
+                if self.route_fits(instance, ra, &trial_a, &outside_a)
+                    && self.route_fits(instance, rb, &trial_b, &outside_b)
+                {
                     self.routes[ra] = trial_a;
                     self.routes[rb] = trial_b;
                     self.reindex(instance);
@@ -546,7 +563,8 @@ pub fn improve_after(
         candidate.repair(instance, rng.chance(0.5), &mut rng);
         // Local moves are dearer than a destroy-and-repair step, so they are spent where
         // they pay: on a candidate that would be the best so far.
-        if candidate.objective(instance) > best_value + 1e-12 && candidate.polish(instance, &neighbours, POLISH_PASSES) {
+        if candidate.objective(instance) > best_value + 1e-12 && candidate.polish(instance, &neighbours, POLISH_PASSES)
+        {
             candidate.repair(instance, false, &mut rng);
         }
         debug_assert!(candidate.is_feasible(instance));
@@ -581,7 +599,12 @@ mod tests {
             let plan = improve(&instance, &greedy.plan, &options, &mut |_| true);
             let report = validate(&instance, &plan);
             assert!(report.is_valid(), "{structure:?}: {:?}", report.violations);
-            assert!(report.metrics.reward >= greedy.reward, "{structure:?}: {} < {}", report.metrics.reward, greedy.reward);
+            assert!(
+                report.metrics.reward >= greedy.reward,
+                "{structure:?}: {} < {}",
+                report.metrics.reward,
+                greedy.reward
+            );
         }
     }
 
@@ -590,7 +613,9 @@ mod tests {
         let mut moved = 0;
         for k in 0..12u64 {
             let structure = Structure::ALL[k as usize % 4];
-            let instance = generate(&GeneratorConfig::new(structure, 30 + 10 * k as usize, 2 + k as usize % 3, 1.6), 17, k).unwrap();
+            let instance =
+                generate(&GeneratorConfig::new(structure, 30 + 10 * k as usize, 2 + k as usize % 3, 1.6), 17, k)
+                    .unwrap();
             let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();
             let mut solution = Solution::from_routes(&instance, greedy.plan.routes.clone());
             let length: f64 = solution.lengths.iter().sum();
@@ -618,7 +643,14 @@ mod tests {
             .map(|&(x, y)| crate::instance::Task { pos: glam::DVec2::new(x, y), reward: 1.0 })
             .collect::<Vec<_>>();
         let make = |dependencies: Vec<(usize, usize)>| {
-            Instance::new("cross", glam::DVec2::new(0.5, 0.0), tasks.clone(), dependencies, vec![crate::instance::Uav { range: 10.0 }]).unwrap()
+            Instance::new(
+                "cross",
+                glam::DVec2::new(0.5, 0.0),
+                tasks.clone(),
+                dependencies,
+                vec![crate::instance::Uav { range: 10.0 }],
+            )
+            .unwrap()
         };
         let free = make(vec![]);
         let mut solution = Solution::from_routes(&free, vec![vec![1, 2, 3, 4]]);
@@ -655,7 +687,10 @@ mod tests {
                     let fixed = before.len().min(kept);
                     assert_eq!(before[..fixed], after[..fixed], "{structure:?} kept {kept}");
                     if before.len() < kept {
-                        assert_eq!(before, after, "{structure:?} kept {kept}: a UAV home within the kept rounds stays home");
+                        assert_eq!(
+                            before, after,
+                            "{structure:?} kept {kept}: a UAV home within the kept rounds stays home"
+                        );
                     }
                 }
                 improved += (report.metrics.reward > start.reward) as usize;
@@ -679,5 +714,30 @@ mod tests {
         });
         assert_eq!(calls, 5);
         assert!(validate(&instance, &stopped).is_valid());
+    }
+
+    /// The best reward the search reports never falls, the current one (which simulated
+    /// annealing may lower) never exceeds it, and the plan returned has the last best.
+    #[test]
+    fn the_best_never_gets_worse_over_the_progress() {
+        let instance = generate(&GeneratorConfig::new(Structure::LongChain, 40, 3, 1.6), 4, 0).unwrap();
+        let empty = Plan { instance: String::new(), routes: vec![vec![]; 3] };
+        let options = SearchOptions { iterations: 400, seed: 2, ..SearchOptions::default() };
+        let mut reports = Vec::new();
+        let plan = improve(&instance, &empty, &options, &mut |p| {
+            reports.push((p.best_reward, p.current_reward));
+            true
+        });
+        assert_eq!(reports.len(), 400);
+        for pair in reports.windows(2) {
+            assert!(pair[1].0 >= pair[0].0, "the best fell from {} to {}", pair[0].0, pair[1].0);
+        }
+        assert!(reports.iter().all(|&(best, current)| current <= best + 1e-12));
+        assert!(
+            reports.iter().any(|&(best, current)| current < best),
+            "annealing never took a worse plan: the test sees nothing"
+        );
+        let reward = validate(&instance, &plan).metrics.reward;
+        assert!(reward >= reports.last().unwrap().0 - 1e-12);
     }
 }

@@ -20,8 +20,8 @@
 use std::collections::BTreeMap;
 
 use burn::module::{Module, ModuleVisitor, Param};
-use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::optim::grad_clipping::GradientClippingConfig;
+use burn::optim::{AdamConfig, GradientsParams, ModuleOptimizer};
 use burn::prelude::*;
 use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
@@ -31,7 +31,9 @@ use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::average::move_average;
 use crate::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
-use crate::model::decode::{decode, decode_on_device, teacher_log_probs_after, transformed, DecodeError, Decoded, Selection, TeacherOrder};
+use crate::model::decode::{
+    decode, decode_on_device, teacher_log_probs_after, transformed, DecodeError, Decoded, Selection, TeacherOrder,
+};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
 use crate::rng::{derive_seed, Rng};
@@ -268,22 +270,36 @@ impl TrainConfig {
             }
         }
         if config.imitation_epochs > config.epochs {
-            return Err(TrainError::Config(format!("imitation_epochs ({}) counts within epochs ({})", config.imitation_epochs, config.epochs)));
+            return Err(TrainError::Config(format!(
+                "imitation_epochs ({}) counts within epochs ({})",
+                config.imitation_epochs, config.epochs
+            )));
         }
         if !(2..=8).contains(&config.shared_views) {
-            return Err(TrainError::Config(format!("shared_views ({}) must be between 2 and 8, the symmetries of the square", config.shared_views)));
+            return Err(TrainError::Config(format!(
+                "shared_views ({}) must be between 2 and 8, the symmetries of the square",
+                config.shared_views
+            )));
         }
         if config.workers > config.batch_size {
-            return Err(TrainError::Config(format!("workers ({}) must not exceed batch_size ({})", config.workers, config.batch_size)));
+            return Err(TrainError::Config(format!(
+                "workers ({}) must not exceed batch_size ({})",
+                config.workers, config.batch_size
+            )));
         }
         if config.imitation_epochs > 0 && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
         }
         if !(0.0..1.0).contains(&config.average_decay) {
-            return Err(TrainError::Config(format!("average_decay ({}) must be at least 0 and below 1", config.average_decay)));
+            return Err(TrainError::Config(format!(
+                "average_decay ({}) must be at least 0 and below 1",
+                config.average_decay
+            )));
         }
         if !(config.learning_rate > 0.0 && config.learning_rate_decay > 0.0 && config.grad_clip_norm > 0.0) {
-            return Err(TrainError::Config("learning_rate, learning_rate_decay and grad_clip_norm must be positive".into()));
+            return Err(TrainError::Config(
+                "learning_rate, learning_rate_decay and grad_clip_norm must be positive".into(),
+            ));
         }
         Ok(config)
     }
@@ -298,11 +314,15 @@ impl TrainConfig {
         same.imitation_epochs = saved.imitation_epochs;
         if same != *saved {
             return Err(TrainError::Config(
-                "differs from the configuration saved in the checkpoint in more than epochs and imitation_epochs".into(),
+                "differs from the configuration saved in the checkpoint in more than epochs and imitation_epochs"
+                    .into(),
             ));
         }
         if self.epochs < completed {
-            return Err(TrainError::Config(format!("epochs ({}) is below the {completed} epochs the run has completed", self.epochs)));
+            return Err(TrainError::Config(format!(
+                "epochs ({}) is below the {completed} epochs the run has completed",
+                self.epochs
+            )));
         }
         // The phase of every completed epoch must stay what it was.
         let phase_changes = |config: &TrainConfig| config.imitation_epochs.min(completed);
@@ -326,10 +346,12 @@ impl TrainConfig {
         let variant = Variant::parse(&self.variant).map_err(TrainError::Config)?;
         let mut json = serde_json::to_value(PolicyConfig::variant(variant)).expect("configs serialize");
         for (key, value) in &self.model {
-            let slot = json.get_mut(key).ok_or_else(|| TrainError::Config(format!("[model]: unknown field {key:?}")))?;
+            let slot =
+                json.get_mut(key).ok_or_else(|| TrainError::Config(format!("[model]: unknown field {key:?}")))?;
             *slot = serde_json::to_value(value).map_err(|e| TrainError::Config(e.to_string()))?;
         }
-        let config: PolicyConfig = serde_json::from_value(json).map_err(|e| TrainError::Config(format!("[model]: {e}")))?;
+        let config: PolicyConfig =
+            serde_json::from_value(json).map_err(|e| TrainError::Config(format!("[model]: {e}")))?;
         config.check().map_err(|e| TrainError::Config(format!("[model]: {e}")))?;
         Ok(config)
     }
@@ -342,7 +364,8 @@ impl TrainConfig {
             .iter()
             .enumerate()
             .map(|(i, spec)| {
-                let structure = Structure::parse(&spec.structure).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+                let structure =
+                    Structure::parse(&spec.structure).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
                 if !(spec.weight.is_finite() && spec.weight > 0.0) {
                     return Err(TrainError::Config(format!("data[{i}].weight must be positive")));
                 }
@@ -437,7 +460,11 @@ fn completion_rates(instances: &[Instance], rewards: impl Iterator<Item = f64>) 
         .zip(rewards)
         .map(|(instance, reward)| {
             let total = instance.total_reward();
-            if total > 0.0 { reward / total } else { 0.0 }
+            if total > 0.0 {
+                reward / total
+            } else {
+                0.0
+            }
         })
         .collect()
 }
@@ -490,7 +517,13 @@ pub fn calibration_batches(config: &TrainConfig, count: usize) -> Result<Vec<Vec
 /// file's (`by_round` sets the configuration's `round_statistics`: the decoder then keeps
 /// each round's statistics, see [`calibrate_batch_norm_by_round`]), and the header's
 /// metadata records the calibration.
-pub fn calibrate_model(bytes: &[u8], config: &TrainConfig, batches: usize, by_round: bool, device: &Device) -> Result<Vec<u8>, TrainError> {
+pub fn calibrate_model(
+    bytes: &[u8],
+    config: &TrainConfig,
+    batches: usize,
+    by_round: bool,
+    device: &Device,
+) -> Result<Vec<u8>, TrainError> {
     if batches == 0 {
         return Err(TrainError::Config("calibration needs at least one batch".into()));
     }
@@ -511,7 +544,10 @@ pub fn calibrate_model(bytes: &[u8], config: &TrainConfig, batches: usize, by_ro
 
 /// How a model's BatchNorm statistics were calibrated, for its file's metadata.
 pub fn calibration_note(config: &TrainConfig, batches: usize) -> String {
-    format!("calibrated on {batches} batches of {} instances of the training mix, seed {}", config.batch_size, config.seed)
+    format!(
+        "calibrated on {batches} batches of {} instances of the training mix, seed {}",
+        config.batch_size, config.seed
+    )
 }
 
 /// Greedy completion rates of a network on instances, decoded in chunks of `chunk`.
@@ -568,7 +604,11 @@ pub fn initial_state(config: &TrainConfig, device: &Device) -> Result<TrainState
 /// The starting state of a run that begins from a trained model's weights (a model file's
 /// bytes) rather than fresh ones: the policy is the model, the baseline a copy of it, and
 /// the optimizer starts afresh. The model must be of the configured network.
-pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &Device) -> Result<TrainState, TrainError> {
+pub fn initial_state_from(
+    config: &TrainConfig,
+    model: Option<&[u8]>,
+    device: &Device,
+) -> Result<TrainState, TrainError> {
     let policy_config = config.policy_config()?;
     device.seed(config.seed);
     let training = device.clone().autodiff();
@@ -600,7 +640,8 @@ pub fn initial_state_from(config: &TrainConfig, model: Option<&[u8]>, device: &D
     };
     let validation = validation_set(config)?;
     let chunk = config.batch_size;
-    let baseline_validation = greedy_rates(&baseline, &policy_config, &validation, chunk, &device.clone().without_autodiff())?;
+    let baseline_validation =
+        greedy_rates(&baseline, &policy_config, &validation, chunk, &device.clone().without_autodiff())?;
     Ok(TrainState {
         epoch: 0,
         learning_rate: config.learning_rate,
@@ -639,7 +680,9 @@ pub fn train(
     let training = device.clone().autodiff();
     let inference = device.clone().without_autodiff();
     let validation = validation_set(config)?;
-    let calibration = (config.calibration_batches > 0).then(|| calibration_batches(config, config.calibration_batches)).transpose()?;
+    let calibration = (config.calibration_batches > 0)
+        .then(|| calibration_batches(config, config.calibration_batches))
+        .transpose()?;
     let batches = config.batches_per_epoch();
     while state.epoch < config.epochs {
         let epoch = state.epoch + 1;
@@ -649,7 +692,15 @@ pub fn train(
         for batch in 0..batches {
             let instances = training_batch(config, epoch, batch)?;
             let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);
-            let step = BatchStep { config, policy_config: &policy_config, baseline: &state.baseline, imitation, batch_seed, training: &training, inference: &inference };
+            let step = BatchStep {
+                config,
+                policy_config: &policy_config,
+                baseline: &state.baseline,
+                imitation,
+                batch_seed,
+                training: &training,
+                inference: &inference,
+            };
             let (loss_value, grads, r, rb) = step.run(&state.policy, &instances)?;
             let mut norm = GradNorm { grads: &grads, sum: 0.0 };
             state.policy.visit(&mut norm);
@@ -734,9 +785,14 @@ impl BatchStep<'_> {
     /// their own, each with a fresh copy of the policy (`valid().train()`: the same
     /// weights and parameter ids, an autodiff graph and running statistics of its own).
     /// The gradients are then summed in share order, so the step is deterministic.
-    fn run(&self, policy: &PolicyNetwork, instances: &[Instance]) -> Result<(f64, GradientsParams, Vec<f64>, Vec<f64>), TrainError> {
+    fn run(
+        &self,
+        policy: &PolicyNetwork,
+        instances: &[Instance],
+    ) -> Result<(f64, GradientsParams, Vec<f64>, Vec<f64>), TrainError> {
         let share = instances.len().div_ceil(self.config.workers.max(1));
-        let shares: Vec<(usize, &[Instance])> = instances.chunks(share).enumerate().map(|(i, c)| (i * share, c)).collect();
+        let shares: Vec<(usize, &[Instance])> =
+            instances.chunks(share).enumerate().map(|(i, c)| (i * share, c)).collect();
         if shares.len() == 1 {
             return self.share(policy, instances, 0, instances.len());
         }
@@ -749,7 +805,9 @@ impl BatchStep<'_> {
                 .collect();
             let mut results = vec![self.share(policy, shares[0].1, 0, instances.len())];
             for handle in handles {
-                results.push(handle.join().unwrap_or_else(|_| Err(TrainError::Worker("a data-parallel worker panicked".into()))));
+                results.push(
+                    handle.join().unwrap_or_else(|_| Err(TrainError::Worker("a data-parallel worker panicked".into()))),
+                );
             }
             results
         });
@@ -771,7 +829,13 @@ impl BatchStep<'_> {
     /// One worker's share: `instances` are the batch's from index `offset` on, and the
     /// loss is scaled by their share of the whole batch (`batch_len`), so that the shares'
     /// gradients sum to the gradient of the batch mean.
-    fn share(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize, batch_len: usize) -> Result<ShareResult, TrainError> {
+    fn share(
+        &self,
+        policy: &PolicyNetwork,
+        instances: &[Instance],
+        offset: usize,
+        batch_len: usize,
+    ) -> Result<ShareResult, TrainError> {
         let (loss, r, rb) = if self.imitation {
             imitation_loss(self.config, policy, self.policy_config, instances, offset, self.batch_seed, self.training)?
         } else {
@@ -788,9 +852,17 @@ impl BatchStep<'_> {
 
     /// Decodes a batch in the configured environment: the core's MDP, or the MDP on the
     /// device's tensors.
-    fn decode(&self, network: &PolicyNetwork, instances: &[&Instance], selection: Selection, device: &Device) -> Result<Decoded, TrainError> {
+    fn decode(
+        &self,
+        network: &PolicyNetwork,
+        instances: &[&Instance],
+        selection: Selection,
+        device: &Device,
+    ) -> Result<Decoded, TrainError> {
         Ok(match self.config.environment {
-            EnvironmentKind::Core => decode(network, self.policy_config, instances, EnvOptions::default(), selection, false, device)?,
+            EnvironmentKind::Core => {
+                decode(network, self.policy_config, instances, EnvOptions::default(), selection, false, device)?
+            }
             EnvironmentKind::Device => decode_on_device(network, self.policy_config, instances, selection, device)?,
         })
     }
@@ -798,7 +870,12 @@ impl BatchStep<'_> {
     /// The paper's REINFORCE (equation 15): the policy samples, the baseline network
     /// decodes the same instances greedily, and the advantage is the difference of their
     /// completion rates. Returns the loss and both rates.
-    fn greedy_rollout_loss(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    fn greedy_rollout_loss(
+        &self,
+        policy: &PolicyNetwork,
+        instances: &[Instance],
+        offset: usize,
+    ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let refs: Vec<&Instance> = instances.iter().collect();
         let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
         let sampled = self.decode(policy, &refs, sampling, self.training)?;
@@ -812,9 +889,15 @@ impl BatchStep<'_> {
     /// REINFORCE with the POMO-style shared baseline: each instance sampled on its first
     /// `shared_views` symmetries, advantages against the mean of its own episodes. The
     /// rates returned are each instance's best episode and the mean (its baseline).
-    fn shared_baseline_loss(&self, policy: &PolicyNetwork, instances: &[Instance], offset: usize) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    fn shared_baseline_loss(
+        &self,
+        policy: &PolicyNetwork,
+        instances: &[Instance],
+        offset: usize,
+    ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let views_per = self.config.shared_views;
-        let views: Vec<Instance> = instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
+        let views: Vec<Instance> =
+            instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
         let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
         let sampled = self.decode(policy, &refs, sampling, self.training)?;
@@ -887,7 +970,9 @@ fn imitation_loss(
     let starts: Vec<crate::policy::Rollout> = match config.teacher_start {
         TeacherStart::Greedy => instances
             .iter()
-            .map(|instance| crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from))
+            .map(|instance| {
+                crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from)
+            })
             .collect::<Result<_, _>>()?,
         // Decoded on the training device, so that BatchNorm normalizes with the batch's own
         // statistics as in the loss's pass. In the middle of training the running
@@ -918,7 +1003,8 @@ fn imitation_loss(
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let log_probs = teacher_log_probs_after(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
+    let log_probs =
+        teacher_log_probs_after(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
     Ok((
         log_probs.neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
@@ -952,7 +1038,8 @@ pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<
     let policy = store::to_bytes(&policy_config, &frozen_copy(&state.policy), BTreeMap::new())?;
     let baseline = store::to_bytes(&policy_config, &state.baseline, BTreeMap::new())?;
     let optimizer = state.optimizer.into_bytes().map_err(|e| TrainError::Checkpoint(e.to_string()))?;
-    let average = state.average.as_ref().map(|average| store::to_bytes(&policy_config, average, BTreeMap::new())).transpose()?;
+    let average =
+        state.average.as_ref().map(|average| store::to_bytes(&policy_config, average, BTreeMap::new())).transpose()?;
     let header = CheckpointHeader {
         format: CHECKPOINT_FORMAT.into(),
         config: config.clone(),
@@ -1000,7 +1087,11 @@ pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState
         .from_bytes(Bytes::from_bytes_vec(rest[a + b..a + b + c].to_vec()))
         .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
     let inference = device.clone().without_autodiff();
-    let average = header.average_length.map(|_| store::from_bytes(&rest[a + b + c..], &inference)).transpose()?.map(|(_, network)| network);
+    let average = header
+        .average_length
+        .map(|_| store::from_bytes(&rest[a + b + c..], &inference))
+        .transpose()?
+        .map(|(_, network)| network);
     let state = TrainState {
         epoch: header.epoch,
         average,
@@ -1121,17 +1212,34 @@ range = 1.2
             assert_eq!(reached.1.len(), got.1.len());
             assert!(!got.1.is_empty());
         }
-        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7")).unwrap_err().to_string().contains("must not exceed batch_size"));
-        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "shared_views = 9")).unwrap_err().to_string().contains("between 2 and 8"));
-        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0")).unwrap_err().to_string().contains("workers must be at least 1"));
+        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7"))
+            .unwrap_err()
+            .to_string()
+            .contains("must not exceed batch_size"));
+        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "shared_views = 9"))
+            .unwrap_err()
+            .to_string()
+            .contains("between 2 and 8"));
+        assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0"))
+            .unwrap_err()
+            .to_string()
+            .contains("workers must be at least 1"));
     }
 
     /// The log-probability `policy` gives each episode (its trace's picks, in the order
     /// they were made), scored on the training device as the loss scores it.
-    fn episode_log_probs(policy: &PolicyNetwork, policy_config: &PolicyConfig, views: &[Instance], rollouts: &[crate::policy::Rollout], device: &Device) -> Vec<f64> {
+    fn episode_log_probs(
+        policy: &PolicyNetwork,
+        policy_config: &PolicyConfig,
+        views: &[Instance],
+        rollouts: &[crate::policy::Rollout],
+        device: &Device,
+    ) -> Vec<f64> {
         let refs: Vec<&Instance> = views.iter().collect();
         let traces: Vec<crate::plan::Trace> = rollouts.iter().map(|r| r.trace.clone()).collect();
-        let log_probs = crate::model::decode::teacher_log_probs(policy, policy_config, &refs, &traces, TeacherOrder::Trace, device).unwrap();
+        let log_probs =
+            crate::model::decode::teacher_log_probs(policy, policy_config, &refs, &traces, TeacherOrder::Trace, device)
+                .unwrap();
         log_probs.detach().into_data().try_to_vec::<f32>().unwrap().into_iter().map(f64::from).collect()
     }
 
@@ -1144,37 +1252,67 @@ range = 1.2
     #[test]
     fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
         let views_per = 4;
-        let text = CONFIG.replace("workers = 2", &format!("workers = 1\nbaseline = \"shared\"\nshared_views = {views_per}\nlearning_rate = 1e-3"));
+        let text = CONFIG.replace(
+            "workers = 2",
+            &format!("workers = 1\nbaseline = \"shared\"\nshared_views = {views_per}\nlearning_rate = 1e-3"),
+        );
         let config = TrainConfig::from_toml(&text).unwrap();
         let device = Device::flex();
         let policy_config = config.policy_config().unwrap();
         let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
         let instances = training_batch(&config, 1, 0).unwrap();
         let state = initial_state(&config, &device).unwrap();
-        let step = BatchStep { config: &config, policy_config: &policy_config, baseline: &state.baseline, imitation: false, batch_seed: 11, training: &training, inference: &inference };
+        let step = BatchStep {
+            config: &config,
+            policy_config: &policy_config,
+            baseline: &state.baseline,
+            imitation: false,
+            batch_seed: 11,
+            training: &training,
+            inference: &inference,
+        };
 
         // The episodes the step samples: the same views, seed and device.
-        let views: Vec<Instance> = instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
+        let views: Vec<Instance> =
+            instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
-        let sampled = step.decode(&state.policy, &refs, Selection::SampleSeeded(derive_seed(11, 0)), &training).unwrap();
+        let sampled =
+            step.decode(&state.policy, &refs, Selection::SampleSeeded(derive_seed(11, 0)), &training).unwrap();
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
         let advantages = shared_advantages(&rates, views_per);
-        assert!(advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9), "no episode differs from its baseline: {rates:?}");
+        assert!(
+            advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9),
+            "no episode differs from its baseline: {rates:?}"
+        );
         let before = episode_log_probs(&state.policy, &policy_config, &views, &sampled.rollouts, &training);
         let (_, grads, _, means) = step.run(&state.policy, &instances).unwrap();
-        let expected_means: Vec<f64> = rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
+        let expected_means: Vec<f64> =
+            rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
         assert_eq!(means, expected_means, "the step sampled other episodes than the test replays");
         let TrainState { policy, mut optimizer, .. } = state;
         let policy = optimizer.step(config.learning_rate, policy, grads);
         let after = episode_log_probs(&policy, &policy_config, &views, &sampled.rollouts, &training);
         let change: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
         let weighted: f64 = advantages.iter().zip(&change).map(|(a, c)| a * c).sum();
-        assert!(weighted > 0.0, "the advantage-weighted log-probability fell: {weighted} (advantages {advantages:?}, changes {change:?})");
+        assert!(
+            weighted > 0.0,
+            "the advantage-weighted log-probability fell: {weighted} (advantages {advantages:?}, changes {change:?})"
+        );
         let mean_change = |above: bool| {
-            let picked: Vec<f64> = advantages.iter().zip(&change).filter(|(a, _)| if above { **a > 1e-9 } else { **a < -1e-9 }).map(|(_, c)| *c).collect();
+            let picked: Vec<f64> = advantages
+                .iter()
+                .zip(&change)
+                .filter(|(a, _)| if above { **a > 1e-9 } else { **a < -1e-9 })
+                .map(|(_, c)| *c)
+                .collect();
             picked.iter().sum::<f64>() / picked.len() as f64
         };
-        assert!(mean_change(true) > mean_change(false), "above-baseline episodes gained {} and below-baseline ones {}", mean_change(true), mean_change(false));
+        assert!(
+            mean_change(true) > mean_change(false),
+            "above-baseline episodes gained {} and below-baseline ones {}",
+            mean_change(true),
+            mean_change(false)
+        );
 
         for sign in [1.0, -1.0] {
             let state = initial_state(&config, &device).unwrap();
@@ -1186,7 +1324,10 @@ range = 1.2
             let TrainState { policy, mut optimizer, .. } = state;
             let policy = optimizer.step(config.learning_rate, policy, grads);
             let after = episode_log_probs(&policy, &policy_config, one, &sampled.rollouts, &training)[0];
-            assert!((after - before) * sign > 0.0, "advantage {sign}: the episode's log-probability went from {before} to {after}");
+            assert!(
+                (after - before) * sign > 0.0,
+                "advantage {sign}: the episode's log-probability went from {before} to {after}"
+            );
         }
     }
 
@@ -1214,11 +1355,16 @@ range = 1.2
             let device = Device::flex();
             let state = initial_state(&config, &device).unwrap();
             // The initial state's baseline is the untrained network, validated greedily.
-            let untrained = 100.0 * state.baseline_validation.iter().sum::<f64>() / state.baseline_validation.len() as f64;
+            let untrained =
+                100.0 * state.baseline_validation.iter().sum::<f64>() / state.baseline_validation.len() as f64;
             let mut recorder = Recorder(Vec::new());
             train(&config, state, &device, &mut recorder).unwrap();
             let best = recorder.0.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-            assert!(best >= untrained + LEARNING_MARGIN, "{baseline}: validation ATCR {:?} against {untrained:.2} untrained", recorder.0);
+            assert!(
+                best >= untrained + LEARNING_MARGIN,
+                "{baseline}: validation ATCR {:?} against {untrained:.2} untrained",
+                recorder.0
+            );
         }
     }
 
@@ -1227,7 +1373,8 @@ range = 1.2
     #[test]
     fn a_teacher_started_from_the_policy_never_trails_the_policy() {
         for (name, start) in [("policy", TeacherStart::Policy), ("policy-prefix", TeacherStart::PolicyPrefix)] {
-            let config = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("teacher_start = \"{name}\""))).unwrap();
+            let config =
+                TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("teacher_start = \"{name}\""))).unwrap();
             assert_eq!(config.teacher_start, start);
             let device = Device::flex();
             let state = initial_state(&config, &device).unwrap();
@@ -1237,15 +1384,20 @@ range = 1.2
             let autodiff = device.clone().autodiff();
             let refs: Vec<&Instance> = instances.iter().collect();
             let policy = state.policy.valid().train();
-            let decoded = decode(&policy, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff).unwrap();
+            let decoded =
+                decode(&policy, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff)
+                    .unwrap();
             let own = completion_rates(&instances, decoded.rollouts.iter().map(|r| r.reward));
-            let (loss, teacher, start) = imitation_loss(&config, &policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+            let (loss, teacher, start) =
+                imitation_loss(&config, &policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
             assert_eq!(start, own, "{name}");
             assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{name}: {teacher:?} against {start:?}");
             let loss: f32 = loss.into_scalar();
             assert!(loss.is_finite() && loss > 0.0, "{name}: loss {loss}");
         }
-        let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
+        let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\""))
+            .unwrap_err()
+            .to_string();
         assert!(bad.contains("unknown variant `oracle`"), "{bad}");
     }
 
@@ -1262,12 +1414,16 @@ range = 1.2
         let policy_config = trace.policy_config().unwrap();
         let instances = training_batch(&trace, 1, 0).unwrap();
         let autodiff = device.clone().autodiff();
-        let (loss_trace, teacher_trace, _) = imitation_loss(&trace, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
-        let (loss_set, teacher_set, _) = imitation_loss(&set, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        let (loss_trace, teacher_trace, _) =
+            imitation_loss(&trace, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        let (loss_set, teacher_set, _) =
+            imitation_loss(&set, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
         assert_eq!(teacher_trace, teacher_set);
         let (loss_trace, loss_set): (f32, f32) = (loss_trace.into_scalar(), loss_set.into_scalar());
         assert!(loss_set < loss_trace, "set {loss_set}, trace order {loss_trace}");
-        let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"random\"")).unwrap_err().to_string();
+        let bad = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"random\""))
+            .unwrap_err()
+            .to_string();
         assert!(bad.contains("unknown variant `random`"), "{bad}");
     }
 
@@ -1279,7 +1435,9 @@ range = 1.2
         let averaged = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "average_decay = 0.99")).unwrap();
         assert!(initial_state(&averaged, &Device::flex()).unwrap().average.is_some());
         for bad in ["1.0", "-0.5"] {
-            let error = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("average_decay = {bad}"))).unwrap_err().to_string();
+            let error = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("average_decay = {bad}")))
+                .unwrap_err()
+                .to_string();
             assert!(error.contains("average_decay") && error.contains("below 1"), "{error}");
         }
     }

@@ -81,13 +81,9 @@ pub fn validate(instance: &Instance, plan: &Plan) -> Report {
                 continue;
             }
             match visit[id] {
-                Some((first_uav, first_position)) => violations.push(Violation::Repeated {
-                    task: id,
-                    first_uav,
-                    first_position,
-                    uav: u,
-                    position,
-                }),
+                Some((first_uav, first_position)) => {
+                    violations.push(Violation::Repeated { task: id, first_uav, first_position, uav: u, position })
+                }
                 None => visit[id] = Some((u, position)),
             }
             let next = instance.tasks()[id - 1].pos;
@@ -175,7 +171,10 @@ mod tests {
         assert!(kinds.iter().any(|k| k.contains("routes[0][2]: 9 is not a task")), "{kinds:?}");
         assert!(kinds.iter().any(|k| k.contains("task 2 is visited twice")), "{kinds:?}");
         // Task 1 is done in round 1, task 2 in round 1 too: not strictly before.
-        assert!(kinds.iter().any(|k| k.contains("task 2 (round 1) needs task 1 first, which is done in round 1")), "{kinds:?}");
+        assert!(
+            kinds.iter().any(|k| k.contains("task 2 (round 1) needs task 1 first, which is done in round 1")),
+            "{kinds:?}"
+        );
     }
 
     #[test]

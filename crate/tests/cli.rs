@@ -40,7 +40,8 @@ fn generate_takes_a_family_as_bench_names_it() {
         ["0", "1"].map(|i| std::fs::read_to_string(out.join(format!("T15U2-divergent-3-{i}.json"))).unwrap())
     };
     let named = family(&["--family", "T15U2-divergent"], &dir.join("named"));
-    let flags = family(&["--structure", "divergent", "--tasks", "15", "--uavs", "2", "--range", "2.0"], &dir.join("flags"));
+    let flags =
+        family(&["--structure", "divergent", "--tasks", "15", "--uavs", "2", "--range", "2.0"], &dir.join("flags"));
     assert_eq!(named, flags);
     let other_range = family(&["--family", "T15U2-divergent@1.5"], &dir.join("range"));
     assert_ne!(named, other_range);
@@ -99,7 +100,11 @@ fn errors_go_to_stderr_with_a_failing_status() {
     let bad = fixtures.join("instances/invalid/cycle.json");
     let out = c2t(&["solve", path(&bad)]);
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("cycle.json: dependencies: cycle task 1 -> task 2 -> task 3 -> task 1"), "{}", stderr(&out));
+    assert!(
+        stderr(&out).contains("cycle.json: dependencies: cycle task 1 -> task 2 -> task 3 -> task 1"),
+        "{}",
+        stderr(&out)
+    );
     assert!(stdout(&out).is_empty());
 
     let instance = fixtures.join("instances/valid/format-example.json");
@@ -162,11 +167,26 @@ fn presets_are_listed() {
 
 #[test]
 fn bench_prints_the_papers_table_layout() {
-    let out = c2t(&["bench", "--family", "T20U2", "--family", "T15U2-divergent", "--solver", "greedy", "--solver", "rnd=random", "--count", "5"]);
+    let out = c2t(&[
+        "bench",
+        "--family",
+        "T20U2",
+        "--family",
+        "T15U2-divergent",
+        "--solver",
+        "greedy",
+        "--solver",
+        "rnd=random",
+        "--count",
+        "5",
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let table = stdout(&out);
     assert!(table.starts_with("| Instance | Method | ATCR (%) | Time (s) | Gap (%) |"), "{table}");
-    assert!(table.contains("| T20U2 | greedy |") && table.contains("|  | rnd |") && table.contains("| T15U2-divergent |"), "{table}");
+    assert!(
+        table.contains("| T20U2 | greedy |") && table.contains("|  | rnd |") && table.contains("| T15U2-divergent |"),
+        "{table}"
+    );
     let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy", "--count", "3", "--json"]);
     let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
     assert_eq!(json["rows"][0]["gap"], 0.0);
@@ -181,7 +201,8 @@ fn bench_prints_the_papers_table_layout() {
 #[test]
 fn every_suite_runs_at_a_tiny_count() {
     for (suite, methods) in [("scale", 7), ("structures", 10), ("observability", 5)] {
-        let out = c2t(&["bench", "--suite", suite, "--family", "T10U2", "--count", "1", "--time-limit", "0.05", "--json"]);
+        let out =
+            c2t(&["bench", "--suite", suite, "--family", "T10U2", "--count", "1", "--time-limit", "0.05", "--json"]);
         assert!(out.status.success(), "{suite}: {}", stderr(&out));
         let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
         assert_eq!(json["suite"], suite);
@@ -195,7 +216,10 @@ fn every_suite_runs_at_a_tiny_count() {
         for row in rows {
             let method = row["method"].as_str().unwrap();
             match row.get("failed") {
-                Some(reason) => assert!(method.starts_with("w/o") && reason.as_str().unwrap().contains("model index"), "{suite}: {row}"),
+                Some(reason) => assert!(
+                    method.starts_with("w/o") && reason.as_str().unwrap().contains("model index"),
+                    "{suite}: {row}"
+                ),
                 None => {
                     let atcr = row["atcr"]["mean"].as_f64().unwrap();
                     assert!((0.0..=100.0).contains(&atcr) && row["atcr"]["n"] == 1, "{suite}: {row}");
@@ -220,7 +244,18 @@ fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
     let greedy = dir.join("greedy.json");
     assert!(c2t(&["solve", path(&instance), "--out", path(&greedy)]).status.success());
     let searched = dir.join("search.json");
-    let out = c2t(&["solve", path(&instance), "--solver", "search", "--iterations", "300", "--warm-start", path(&greedy), "--out", path(&searched)]);
+    let out = c2t(&[
+        "solve",
+        path(&instance),
+        "--solver",
+        "search",
+        "--iterations",
+        "300",
+        "--warm-start",
+        path(&greedy),
+        "--out",
+        path(&searched),
+    ]);
     assert!(out.status.success(), "{}", stderr(&out));
     let reward = |plan: &Path| {
         let out = c2t(&["validate", path(&instance), path(plan), "--json"]);
@@ -228,7 +263,8 @@ fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
         serde_json::from_str::<serde_json::Value>(&stdout(&out)).unwrap()["metrics"]["reward"].as_f64().unwrap()
     };
     assert!(reward(&searched) >= reward(&greedy));
-    let out = c2t(&["solve", path(&instance), "--solver", "search", "--time-limit", "0.2", "--iterations", "100000000"]);
+    let out =
+        c2t(&["solve", path(&instance), "--solver", "search", "--time-limit", "0.2", "--iterations", "100000000"]);
     assert!(out.status.success(), "{}", stderr(&out));
     let bad = dir.join("bad.json");
     std::fs::write(&bad, r#"{"format": "c2t-plan/1", "routes": [[1, 1], [], []]}"#).unwrap();

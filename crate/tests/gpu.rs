@@ -31,12 +31,19 @@ fn cpu_and_wgpu_give_the_same_greedy_plan() {
     let mut outcomes = Vec::new();
     for device in [Device::flex(), gpu] {
         let (header, network) = from_bytes(MODEL, &device).unwrap();
-        let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &device).unwrap();
+        let decoded =
+            decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &device)
+                .unwrap();
         let log_prob: Vec<f32> = decoded.log_probs.into_data().convert::<f32>().try_to_vec::<f32>().unwrap();
         outcomes.push((decoded.rollouts[0].plan.clone(), log_prob[0]));
     }
     assert_eq!(outcomes[0].0, outcomes[1].0, "the CPU and the GPU chose different plans");
-    assert!((outcomes[0].1 - outcomes[1].1).abs() < 1e-3, "log-probabilities {} (CPU) and {} (GPU)", outcomes[0].1, outcomes[1].1);
+    assert!(
+        (outcomes[0].1 - outcomes[1].1).abs() < 1e-3,
+        "log-probabilities {} (CPU) and {} (GPU)",
+        outcomes[0].1,
+        outcomes[1].1
+    );
     assert!(c2t::validate(&instance, &outcomes[1].0).is_valid());
 }
 

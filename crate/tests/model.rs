@@ -5,7 +5,10 @@ use burn::module::{Module, ModuleVisitor, Param};
 use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
-use c2t::model::decode::{decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, transformed, InferenceOptions, Selection, TeacherOrder};
+use c2t::model::decode::{
+    decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, transformed, InferenceOptions,
+    Selection, TeacherOrder,
+};
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -207,10 +210,14 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
     let distinct = |plans: Vec<&c2t::Plan>| plans.iter().enumerate().filter(|(i, p)| !plans[..*i].contains(*p)).count();
     assert!(distinct(greedy_views.rollouts.iter().map(|r| &r.plan).collect()) > 1, "the 8 views decode to one plan");
     let sampled: Vec<_> = (0..4)
-        .map(|s| decode(&network, &config, &[instance], EnvOptions::default(), Selection::SampleSeeded(s), false, &device()).unwrap())
+        .map(|s| {
+            decode(&network, &config, &[instance], EnvOptions::default(), Selection::SampleSeeded(s), false, &device())
+                .unwrap()
+        })
         .collect();
     assert!(distinct(sampled.iter().map(|d| &d.rollouts[0].plan).collect()) > 1, "4 samples gave one plan");
-    let greedy = plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
+    let greedy =
+        plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
     let options = InferenceOptions { samples: 4, symmetries: true };
     let best = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
     assert!(validate(instance, &best.plan).is_valid());
@@ -221,7 +228,8 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
 fn the_inspection_covers_layers_rounds_and_picks() {
     let (config, network) = small(Variant::C2tJa);
     let instance = &instances(1, 12, 2)[0];
-    let decoded = decode(&network, &config, &[instance], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+    let decoded =
+        decode(&network, &config, &[instance], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
     let inspection = decoded.inspection.unwrap();
     assert_eq!(inspection.channels, ["succ-1", "pred-1", "succ-2", "pred-2", "succ-3", "pred-3"]);
     assert_eq!(inspection.layers.len(), 2);
@@ -373,16 +381,33 @@ fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
             round.assignments.reverse();
         }
     }
-    let score = |teachers: &[c2t::Trace], order| teacher_log_probs(&network, &config, &refs, teachers, order, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+    let score = |teachers: &[c2t::Trace], order| {
+        teacher_log_probs(&network, &config, &refs, teachers, order, &device())
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap()
+    };
     let (set, set_reversed) = (score(&traces, TeacherOrder::Policy), score(&reversed, TeacherOrder::Policy));
     let (sequence, sequence_reversed) = (score(&traces, TeacherOrder::Trace), score(&reversed, TeacherOrder::Trace));
     for b in 0..batch.len() {
-        assert!((set[b] - set_reversed[b]).abs() <= 1e-4 * set[b].abs().max(1.0), "instance {b}: {set:?} against {set_reversed:?}");
+        assert!(
+            (set[b] - set_reversed[b]).abs() <= 1e-4 * set[b].abs().max(1.0),
+            "instance {b}: {set:?} against {set_reversed:?}"
+        );
         // Greedy picked each round in the network's order, so the set's score adds the
         // probability of the round's other pairs to each pick's: more, never less.
-        assert!(set[b] > sequence[b] + 1e-3, "instance {b}: the set scores {}, one of its orders {}", set[b], sequence[b]);
+        assert!(
+            set[b] > sequence[b] + 1e-3,
+            "instance {b}: the set scores {}, one of its orders {}",
+            set[b],
+            sequence[b]
+        );
     }
-    assert!(sequence.iter().zip(&sequence_reversed).any(|(a, b)| (a - b).abs() > 1e-3), "{sequence:?} against {sequence_reversed:?}");
+    assert!(
+        sequence.iter().zip(&sequence_reversed).any(|(a, b)| (a - b).abs() > 1e-3),
+        "{sequence:?} against {sequence_reversed:?}"
+    );
 }
 
 /// Rounds replayed before a teacher takes over are not scored: with none replayed the
@@ -395,17 +420,36 @@ fn replayed_rounds_are_not_scored() {
     let refs: Vec<&Instance> = batch.iter().collect();
     let greedy = greedy_decode(&network, &config, &refs, &device());
     let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
-    let whole = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Policy, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+    let whole = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Policy, &device())
+        .unwrap()
+        .into_data()
+        .try_to_vec::<f32>()
+        .unwrap();
     let longest = traces.iter().map(|t| t.rounds.len()).max().unwrap();
     let mut previous = vec![f32::NEG_INFINITY; batch.len()];
     for replayed in 0..=longest {
         let unscored = vec![replayed; batch.len()];
-        let score = teacher_log_probs_after(&network, &config, &refs, &traces, &unscored, TeacherOrder::Policy, &device()).unwrap().into_data().try_to_vec::<f32>().unwrap();
+        let score =
+            teacher_log_probs_after(&network, &config, &refs, &traces, &unscored, TeacherOrder::Policy, &device())
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap();
         for b in 0..batch.len() {
             if replayed == 0 {
-                assert!((score[b] - whole[b]).abs() <= 1e-5 * whole[b].abs().max(1.0), "instance {b}: {} against {}", score[b], whole[b]);
+                assert!(
+                    (score[b] - whole[b]).abs() <= 1e-5 * whole[b].abs().max(1.0),
+                    "instance {b}: {} against {}",
+                    score[b],
+                    whole[b]
+                );
             }
-            assert!(score[b] <= 0.0 && score[b] >= previous[b] - 1e-4, "instance {b}, {replayed} replayed: {} after {}", score[b], previous[b]);
+            assert!(
+                score[b] <= 0.0 && score[b] >= previous[b] - 1e-4,
+                "instance {b}, {replayed} replayed: {} after {}",
+                score[b],
+                previous[b]
+            );
             if replayed >= traces[b].rounds.len() {
                 assert_eq!(score[b], 0.0, "instance {b}: every round replayed");
             }
@@ -428,14 +472,21 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
         .iter()
         .map(|i| {
             let start = c2t::rollout(i, EnvOptions::default(), &mut c2t::GreedyPolicy).unwrap().plan;
-            let plan = c2t::search::improve(i, &start, &c2t::search::SearchOptions { iterations: 50, ..Default::default() }, &mut |_| true);
+            let plan = c2t::search::improve(
+                i,
+                &start,
+                &c2t::search::SearchOptions { iterations: 50, ..Default::default() },
+                &mut |_| true,
+            );
             c2t::replay(i, &plan, EnvOptions::default()).unwrap().trace()
         })
         .collect();
     for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
         let mut network = init_seeded(&config, &autodiff, 0);
         let mut optimizer = AdamConfig::new().init();
-        let mean = |network: &PolicyNetwork| -> f32 { teacher_log_probs(network, &config, &refs, &teachers, order, &autodiff).unwrap().mean().into_scalar() };
+        let mean = |network: &PolicyNetwork| -> f32 {
+            teacher_log_probs(network, &config, &refs, &teachers, order, &autodiff).unwrap().mean().into_scalar()
+        };
         let before = mean(&network);
         for _ in 0..8 {
             let loss = teacher_log_probs(&network, &config, &refs, &teachers, order, &autodiff).unwrap().neg().mean();
@@ -450,7 +501,9 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
     let mut broken = teachers[0].clone();
     broken.rounds[0].assignments[0].1 = batch[0].num_tasks() + 5;
     for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
-        let error = teacher_log_probs(&network, &config, &refs[..1], &[broken.clone()], order, &autodiff).unwrap_err().to_string();
+        let error = teacher_log_probs(&network, &config, &refs[..1], &[broken.clone()], order, &autodiff)
+            .unwrap_err()
+            .to_string();
         assert!(error.contains("round 1") && error.contains("does not exist"), "{error}");
     }
 }
@@ -536,7 +589,12 @@ fn calibration_on_one_batch_gives_the_encoder_that_batchs_statistics() {
 }
 
 /// Greedy decoding of `batch` with the core's environment and no inspection.
-fn greedy_decode(network: &PolicyNetwork, config: &PolicyConfig, batch: &[&Instance], device: &Device) -> c2t::model::decode::Decoded {
+fn greedy_decode(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    batch: &[&Instance],
+    device: &Device,
+) -> c2t::model::decode::Decoded {
     decode(network, config, batch, EnvOptions::default(), Selection::Greedy, false, device).unwrap()
 }
 
@@ -564,7 +622,8 @@ fn calibration_by_round_normalizes_each_round_as_training_does() {
     let refs: Vec<&Instance> = batch.iter().collect();
     // Episodes of more than one round: with one, one set of statistics is the round's own.
     let (config, network) = network_doing_tasks(&refs, &autodiff);
-    let (round_config, by_round) = calibrate_batch_norm_by_round(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
+    let (round_config, by_round) =
+        calibrate_batch_norm_by_round(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let plain = calibrate_batch_norm(&network, &config, std::slice::from_ref(&batch), &autodiff).unwrap();
     let training = greedy_decode(&network, &config, &refs, &autodiff);
     let longest = training.rollouts.iter().map(|r| r.trace.rounds.len()).max().unwrap();
@@ -581,7 +640,9 @@ fn calibration_by_round_normalizes_each_round_as_training_does() {
     // Scored on the training-mode episodes (the teacher being those plans), plain
     // calibration normalizes every round with one mean, and strays further.
     let teachers: Vec<c2t::Trace> = training.rollouts.iter().map(|r| r.trace.clone()).collect();
-    let score = |net: &PolicyNetwork, config: &PolicyConfig| teacher_log_probs(net, config, &refs, &teachers, TeacherOrder::Trace, &device()).unwrap();
+    let score = |net: &PolicyNetwork, config: &PolicyConfig| {
+        teacher_log_probs(net, config, &refs, &teachers, TeacherOrder::Trace, &device()).unwrap()
+    };
     let plain_difference = max_difference(training.log_probs.inner(), score(&plain, &config));
     assert!(plain_difference > by_round_difference, "plain {plain_difference}, by round {by_round_difference}");
 
@@ -614,14 +675,21 @@ fn frozen_decoder_statistics_decode_in_training_as_at_inference() {
         let in_training = greedy_decode(&loaded.valid().train(), &header.config, &refs, &autodiff);
         let at_inference = greedy_decode(&loaded.valid(), &header.config, &refs, &device());
         let same_plans = in_training.rollouts.iter().zip(&at_inference.rollouts).all(|(a, b)| a.plan == b.plan);
-        (loaded.decoder.frozen_statistics(), same_plans, max_difference(in_training.log_probs.inner(), at_inference.log_probs))
+        (
+            loaded.decoder.frozen_statistics(),
+            same_plans,
+            max_difference(in_training.log_probs.inner(), at_inference.log_probs),
+        )
     };
     let (flag, same_plans, frozen_difference) = stray(&config.clone().with_frozen_decoder_statistics(Some(true)));
     assert!(flag && same_plans);
     assert!(frozen_difference < 1e-3, "frozen, the log-probabilities differ by {frozen_difference}");
     let (flag, _, batch_difference) = stray(&config);
     assert!(!flag);
-    assert!(batch_difference > frozen_difference, "frozen {frozen_difference}, with batch statistics {batch_difference}");
+    assert!(
+        batch_difference > frozen_difference,
+        "frozen {frozen_difference}, with batch statistics {batch_difference}"
+    );
 }
 
 /// The statistics are plain means, so a batch repeated twice calibrates as it does once,
@@ -640,8 +708,17 @@ fn calibration_is_a_plain_mean_that_forgets_earlier_statistics() {
 
     let probe = &instances(1, 16, 2)[0];
     let probabilities = |net: &PolicyNetwork| {
-        let decoded = decode(net, &config, &[probe], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
-        decoded.inspection.unwrap().rounds.into_iter().flat_map(|r| r.picks).flat_map(|p| p.probabilities).flatten().collect::<Vec<f32>>()
+        let decoded =
+            decode(net, &config, &[probe], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+        decoded
+            .inspection
+            .unwrap()
+            .rounds
+            .into_iter()
+            .flat_map(|r| r.picks)
+            .flat_map(|p| p.probabilities)
+            .flatten()
+            .collect::<Vec<f32>>()
     };
     let (a, b) = (probabilities(&once), probabilities(&twice));
     assert_eq!(a.len(), b.len(), "the same plan");

@@ -92,8 +92,8 @@ fn mask_by_definition(env: &Env<'_>, u: usize, j: usize) -> bool {
         return true;
     }
     let unlocked = !env.is_completed(j) && instance.prerequisites(j).iter().all(|&p| env.is_completed(p));
-    let energy = uav.flown + uav.pos.distance(instance.pos(j)) + instance.pos(j).distance(instance.base())
-        <= uav.range + 1e-9;
+    let energy =
+        uav.flown + uav.pos.distance(instance.pos(j)) + instance.pos(j).distance(instance.base()) <= uav.range + 1e-9;
     unlocked && energy && env.is_known(j)
 }
 
@@ -229,17 +229,32 @@ mod tensor_environment {
                     let there = u < core.uavs() && j < core.nodes() && core.get(u, j);
                     if here != there {
                         prop_assert!(there, "instance {b}: the device opens ({u}, {j}), which the core closes");
-                        prop_assert!(slack(env, u, j) < 2.0 * RANGE_MARGIN as f64, "instance {b}: ({u}, {j}) closed far from the range limit");
+                        prop_assert!(
+                            slack(env, u, j) < 2.0 * RANGE_MARGIN as f64,
+                            "instance {b}: ({u}, {j}) closed far from the range limit"
+                        );
                     }
                 }
             }
             prop_assert_eq!(done[b], env.is_done(), "instance {}", b);
-            prop_assert!((reward[b] as f64 - env.reward()).abs() < 1e-3, "instance {b}: reward {} against {}", reward[b], env.reward());
+            prop_assert!(
+                (reward[b] as f64 - env.reward()).abs() < 1e-3,
+                "instance {b}: reward {} against {}",
+                reward[b],
+                env.reward()
+            );
             let (views, completed) = tensors.view(b).unwrap();
             for (u, uav) in env.state().uavs.iter().enumerate() {
                 let view = &views[u];
-                prop_assert!((view.pos[0] as f64 - uav.pos.x).abs() < 1e-5 && (view.pos[1] as f64 - uav.pos.y).abs() < 1e-5);
-                prop_assert!((view.flown as f64 - uav.flown).abs() < 1e-4, "flown {} against {}", view.flown, uav.flown);
+                prop_assert!(
+                    (view.pos[0] as f64 - uav.pos.x).abs() < 1e-5 && (view.pos[1] as f64 - uav.pos.y).abs() < 1e-5
+                );
+                prop_assert!(
+                    (view.flown as f64 - uav.flown).abs() < 1e-4,
+                    "flown {} against {}",
+                    view.flown,
+                    uav.flown
+                );
                 prop_assert_eq!(view.returned, uav.returned);
                 let mut history = vec![false; nodes];
                 history[BASE] = true;
@@ -250,7 +265,13 @@ mod tensor_environment {
                 prop_assert!(view.returned && view.history.iter().all(|&h| !h), "padding UAV {} of instance {}", u, b);
             }
             for j in 0..nodes {
-                prop_assert_eq!(completed[j], j < env.instance().num_nodes() && env.is_completed(j), "task {} of instance {}", j, b);
+                prop_assert_eq!(
+                    completed[j],
+                    j < env.instance().num_nodes() && env.is_completed(j),
+                    "task {} of instance {}",
+                    j,
+                    b
+                );
             }
         }
         Ok(())

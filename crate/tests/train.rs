@@ -78,7 +78,16 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
     let (mut plans, mut log_probs) = (Vec::new(), Vec::new());
     for network in [Some(state.policy.fork(&device)), state.average] {
         let Some(network) = network else { continue };
-        let decoded = decode(&network, &config.policy_config().unwrap(), &refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap();
+        let decoded = decode(
+            &network,
+            &config.policy_config().unwrap(),
+            &refs,
+            EnvOptions::default(),
+            Selection::Greedy,
+            false,
+            &device,
+        )
+        .unwrap();
         plans.extend(decoded.rollouts.iter().map(|r| r.plan.clone()));
         log_probs.extend(decoded.log_probs.try_into_vec_as::<f32>().unwrap());
     }
@@ -111,7 +120,11 @@ fn a_run_killed_after_any_epoch_and_resumed_matches_an_uninterrupted_one() {
     let config = dir.join("config.toml");
     // Two data-parallel workers: their threads must not make the run depend on timing. The
     // weight average is part of the state a resumed run must restore.
-    std::fs::write(&config, CONFIG.replace("teacher_iterations = 20", "teacher_iterations = 20\nworkers = 2\naverage_decay = 0.9")).unwrap();
+    std::fs::write(
+        &config,
+        CONFIG.replace("teacher_iterations = 20", "teacher_iterations = 20\nworkers = 2\naverage_decay = 0.9"),
+    )
+    .unwrap();
     let epochs = TrainConfig::from_toml(&std::fs::read_to_string(&config).unwrap()).unwrap().epochs;
 
     let whole = dir.join("whole");
@@ -134,14 +147,25 @@ fn a_run_killed_after_any_epoch_and_resumed_matches_an_uninterrupted_one() {
         let status = child.wait().unwrap();
         assert_eq!(status.signal(), Some(9), "after epoch {kill_after}: the run was not killed ({status})");
         let written = epochs_written(&broken);
-        assert!((kill_after..epochs).contains(&written), "killed after epoch {kill_after}, {written} of {epochs} epochs were written");
+        assert!(
+            (kill_after..epochs).contains(&written),
+            "killed after epoch {kill_after}, {written} of {epochs} epochs were written"
+        );
         assert!(train(&broken, &config, true).wait().unwrap().success());
 
         assert_eq!(outcome(&whole), outcome(&broken), "killed after epoch {kill_after}");
         let model = std::fs::read(broken.join("model.c2t")).unwrap();
-        assert_eq!(model, std::fs::read(whole.join("model.c2t")).unwrap(), "killed after epoch {kill_after}: the model files differ");
+        assert_eq!(
+            model,
+            std::fs::read(whole.join("model.c2t")).unwrap(),
+            "killed after epoch {kill_after}: the model files differ"
+        );
         assert!(from_bytes(&model, &Device::flex()).is_ok());
-        assert_eq!(checkpoint_without_times(&whole), checkpoint_without_times(&broken), "killed after epoch {kill_after}");
+        assert_eq!(
+            checkpoint_without_times(&whole),
+            checkpoint_without_times(&broken),
+            "killed after epoch {kill_after}"
+        );
         assert!(broken.join("curves.svg").is_file());
     }
 }
@@ -169,7 +193,17 @@ fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
     assert!(status.status.success());
     let model = out.join("model.c2t");
     let eval = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["eval", instances.to_str().unwrap(), "--solver", "model", "--model", model.to_str().unwrap(), "--samples", "2", "--symmetries"])
+        .args([
+            "eval",
+            instances.to_str().unwrap(),
+            "--solver",
+            "model",
+            "--model",
+            model.to_str().unwrap(),
+            "--samples",
+            "2",
+            "--symmetries",
+        ])
         .output()
         .unwrap();
     assert!(eval.status.success(), "{}", String::from_utf8_lossy(&eval.stderr));
@@ -178,7 +212,11 @@ fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
         .args(["eval", instances.to_str().unwrap(), "--solver", "greedy", "--model", "nowhere.c2t"])
         .output()
         .unwrap();
-    assert!(String::from_utf8_lossy(&missing.stderr).contains("nowhere.c2t"), "{}", String::from_utf8_lossy(&missing.stderr));
+    assert!(
+        String::from_utf8_lossy(&missing.stderr).contains("nowhere.c2t"),
+        "{}",
+        String::from_utf8_lossy(&missing.stderr)
+    );
     let garbage = dir.join("garbage.c2t");
     std::fs::write(&garbage, b"nope").unwrap();
     let bad_model = Command::new(env!("CARGO_BIN_EXE_c2t"))
@@ -191,11 +229,16 @@ fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
     assert!(bad.contains("epochs must be at least 1"), "{bad}");
     let bad = TrainConfig::from_toml("[model]\nwidth = 3").unwrap_err().to_string();
     assert!(bad.contains("unknown field \"width\""), "{bad}");
-    let bad = TrainConfig::from_toml("[[data]]\nstructure = \"spiral\"\ntasks = 5\nuavs = 1\nrange = 1.0").unwrap_err().to_string();
+    let bad = TrainConfig::from_toml("[[data]]\nstructure = \"spiral\"\ntasks = 5\nuavs = 1\nrange = 1.0")
+        .unwrap_err()
+        .to_string();
     assert!(bad.contains("data[0]: unknown structure"), "{bad}");
     let bad = TrainConfig::from_toml("variant = \"gpt\"").unwrap_err().to_string();
     assert!(bad.contains("unknown model variant"), "{bad}");
-    assert!(TrainConfig::from_toml("").unwrap() == TrainConfig::from_toml(&TrainConfig::from_toml("").unwrap().to_toml()).unwrap());
+    assert!(
+        TrainConfig::from_toml("").unwrap()
+            == TrainConfig::from_toml(&TrainConfig::from_toml("").unwrap().to_toml()).unwrap()
+    );
 }
 
 #[test]
@@ -216,22 +259,35 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     let config = dir.join("config.toml");
     // No policy is ever accepted (p < 0), so the model stays the initial network while the
     // epoch's policy differs from it: the case where the model's metadata could go wrong.
-    let never_accepted = CONFIG.replace("epochs = 4", "epochs = 1").replace("imitation_epochs = 1", "imitation_epochs = 0").replace("seed = 3", "seed = 3\nbaseline_p_value = 0.0");
+    let never_accepted = CONFIG
+        .replace("epochs = 4", "epochs = 1")
+        .replace("imitation_epochs = 1", "imitation_epochs = 0")
+        .replace("seed = 3", "seed = 3\nbaseline_p_value = 0.0");
     std::fs::write(&config, never_accepted).unwrap();
     let first = dir.join("first");
     assert!(train(&first, &config, false).wait().unwrap().success());
     let second = dir.join("second");
     let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["train", "--out", second.to_str().unwrap(), "--config", config.to_str().unwrap(), "--init", first.join("model.c2t").to_str().unwrap()])
+        .args([
+            "train",
+            "--out",
+            second.to_str().unwrap(),
+            "--config",
+            config.to_str().unwrap(),
+            "--init",
+            first.join("model.c2t").to_str().unwrap(),
+        ])
         .stderr(std::process::Stdio::null())
         .status()
         .unwrap();
     assert!(status.success());
     let line = |dir: &Path| -> serde_json::Value {
-        serde_json::from_str(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().next().unwrap()).unwrap()
+        serde_json::from_str(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().next().unwrap())
+            .unwrap()
     };
     let (a, b) = (line(&first), line(&second));
-    let trained = if a["baseline_updated"].as_bool().unwrap() { &a["validation_atcr"] } else { &a["baseline_validation_atcr"] };
+    let trained =
+        if a["baseline_updated"].as_bool().unwrap() { &a["validation_atcr"] } else { &a["baseline_validation_atcr"] };
     assert_eq!(&b["baseline_validation_atcr"], trained, "the second run's first baseline is the first run's model");
     // The model file's metadata describes the model (the baseline), not the last epoch's
     // policy: the epoch of the last acceptance (none) and the baseline's validation ATCR.
@@ -243,11 +299,23 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     let other = dir.join("other.toml");
     std::fs::write(&other, CONFIG.replace("variant = \"c2t-ja\"", "variant = \"am-joint\"")).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["train", "--out", dir.join("third").to_str().unwrap(), "--config", other.to_str().unwrap(), "--init", first.join("model.c2t").to_str().unwrap()])
+        .args([
+            "train",
+            "--out",
+            dir.join("third").to_str().unwrap(),
+            "--config",
+            other.to_str().unwrap(),
+            "--init",
+            first.join("model.c2t").to_str().unwrap(),
+        ])
         .output()
         .unwrap();
     assert!(!out.status.success());
-    assert!(String::from_utf8_lossy(&out.stderr).contains("different network"), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("different network"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
 }
 
 /// A finished run can be extended with more epochs (and more imitation epochs still ahead
@@ -259,7 +327,11 @@ fn an_extended_run_matches_one_configured_longer_from_the_start() {
     let short = dir.join("short.toml");
     std::fs::write(&short, CONFIG.replace("epochs = 4", "epochs = 1")).unwrap();
     let long = dir.join("long.toml");
-    std::fs::write(&long, CONFIG.replace("epochs = 4", "epochs = 3").replace("imitation_epochs = 1", "imitation_epochs = 2")).unwrap();
+    std::fs::write(
+        &long,
+        CONFIG.replace("epochs = 4", "epochs = 3").replace("imitation_epochs = 1", "imitation_epochs = 2"),
+    )
+    .unwrap();
 
     let whole = dir.join("whole");
     assert!(train(&whole, &long, false).wait().unwrap().success());
@@ -280,11 +352,13 @@ fn an_extended_run_matches_one_configured_longer_from_the_start() {
         assert!(!out.status.success());
         String::from_utf8_lossy(&out.stderr).into_owned()
     };
-    let phase = refused(CONFIG.replace("epochs = 4", "epochs = 5").replace("imitation_epochs = 1", "imitation_epochs = 4"));
+    let phase =
+        refused(CONFIG.replace("epochs = 4", "epochs = 5").replace("imitation_epochs = 1", "imitation_epochs = 4"));
     assert!(phase.contains("would change the phase of epochs the run has completed"), "{phase}");
     let other = refused(CONFIG.replace("epochs = 4", "epochs = 5").replace("seed = 3", "seed = 4"));
     assert!(other.contains("in more than epochs and imitation_epochs"), "{other}");
-    let shorter = refused(CONFIG.replace("epochs = 4", "epochs = 2").replace("imitation_epochs = 1", "imitation_epochs = 2"));
+    let shorter =
+        refused(CONFIG.replace("epochs = 4", "epochs = 2").replace("imitation_epochs = 1", "imitation_epochs = 2"));
     assert!(shorter.contains("below the 3 epochs the run has completed"), "{shorter}");
 }
 
@@ -295,14 +369,19 @@ fn an_extended_run_matches_one_configured_longer_from_the_start() {
 fn models_are_calibrated_in_training_and_afterwards() {
     let dir = scratch("calibrate");
     let config = dir.join("config.toml");
-    std::fs::write(&config, CONFIG.replace("epochs = 4", "epochs = 2").replace("seed = 3", "seed = 3\ncalibration_batches = 2")).unwrap();
+    std::fs::write(
+        &config,
+        CONFIG.replace("epochs = 4", "epochs = 2").replace("seed = 3", "seed = 3\ncalibration_batches = 2"),
+    )
+    .unwrap();
     let run = dir.join("run");
     assert!(train(&run, &config, false).wait().unwrap().success());
     let trained = std::fs::read(run.join("model.c2t")).unwrap();
     let (header, _) = from_bytes(&trained, &Device::flex()).unwrap();
     assert!(header.metadata["batch_norm"].contains("calibrated on 2 batches of 8 instances"), "{:?}", header.metadata);
 
-    let calibrate = |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_c2t")).arg("calibrate").args(args).output().unwrap();
+    let calibrate =
+        |args: &[&str]| Command::new(env!("CARGO_BIN_EXE_c2t")).arg("calibrate").args(args).output().unwrap();
     let model = run.join("model.c2t");
     let out_path = dir.join("calibrated.c2t");
     let (model, out_path, config) = (model.to_str().unwrap(), out_path.to_str().unwrap(), config.to_str().unwrap());
@@ -311,7 +390,16 @@ fn models_are_calibrated_in_training_and_afterwards() {
     let (header, network) = from_bytes(&std::fs::read(out_path).unwrap(), &Device::flex()).unwrap();
     assert!(header.metadata["batch_norm"].contains("calibrated on 3 batches"), "{:?}", header.metadata);
     let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
-    let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+    let decoded = decode(
+        &network,
+        &header.config,
+        &[&instance],
+        EnvOptions::default(),
+        Selection::Greedy,
+        false,
+        &Device::flex(),
+    )
+    .unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
     assert_eq!(header.config.round_statistics, None);
 
@@ -319,13 +407,31 @@ fn models_are_calibrated_in_training_and_afterwards() {
     // run started from such a model trains without them.
     let by_round_path = dir.join("by-round.c2t");
     let by_round_path = by_round_path.to_str().unwrap();
-    let out = calibrate(&["--model", model, "--config", config, "--batches", "2", "--by-round", "--out", by_round_path]);
+    let out =
+        calibrate(&["--model", model, "--config", config, "--batches", "2", "--by-round", "--out", by_round_path]);
     assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
     let (header, network) = from_bytes(&std::fs::read(by_round_path).unwrap(), &Device::flex()).unwrap();
     let rounds = header.config.round_statistics.expect("calibrated by round");
-    assert!(rounds > 1 && network.decoder.round_norm().is_some_and(|norm| norm.rounds() == rounds), "{:?}", header.config);
-    assert!(header.metadata["batch_norm"].contains(&format!("the decoder by round ({rounds} rounds)")), "{:?}", header.metadata);
-    let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+    assert!(
+        rounds > 1 && network.decoder.round_norm().is_some_and(|norm| norm.rounds() == rounds),
+        "{:?}",
+        header.config
+    );
+    assert!(
+        header.metadata["batch_norm"].contains(&format!("the decoder by round ({rounds} rounds)")),
+        "{:?}",
+        header.metadata
+    );
+    let decoded = decode(
+        &network,
+        &header.config,
+        &[&instance],
+        EnvOptions::default(),
+        Selection::Greedy,
+        false,
+        &Device::flex(),
+    )
+    .unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
     let continued = dir.join("continued");
     let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
@@ -341,10 +447,22 @@ fn models_are_calibrated_in_training_and_afterwards() {
     // With frozen decoder statistics (beyond the paper), a run starts from a model trained
     // without them, and its model keeps them frozen.
     let frozen_config = dir.join("frozen.toml");
-    std::fs::write(&frozen_config, std::fs::read_to_string(config).unwrap().replace("[model]", "[model]\nfrozen_decoder_statistics = true")).unwrap();
+    std::fs::write(
+        &frozen_config,
+        std::fs::read_to_string(config).unwrap().replace("[model]", "[model]\nfrozen_decoder_statistics = true"),
+    )
+    .unwrap();
     let frozen = dir.join("frozen");
     let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["train", "--config", frozen_config.to_str().unwrap(), "--out", frozen.to_str().unwrap(), "--init", model])
+        .args([
+            "train",
+            "--config",
+            frozen_config.to_str().unwrap(),
+            "--out",
+            frozen.to_str().unwrap(),
+            "--init",
+            model,
+        ])
         .stderr(std::process::Stdio::null())
         .status()
         .unwrap();
@@ -352,7 +470,16 @@ fn models_are_calibrated_in_training_and_afterwards() {
     let (header, network) = from_bytes(&std::fs::read(frozen.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
     assert_eq!(header.config.frozen_decoder_statistics, Some(true));
     assert!(network.decoder.frozen_statistics());
-    let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+    let decoded = decode(
+        &network,
+        &header.config,
+        &[&instance],
+        EnvOptions::default(),
+        Selection::Greedy,
+        false,
+        &Device::flex(),
+    )
+    .unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
 
     let error = |out: std::process::Output| {
@@ -382,9 +509,19 @@ fn training_decodes_on_the_device_when_asked() {
         assert!(train(&run, &config, false).wait().unwrap().success(), "{baseline}");
         let (header, network) = from_bytes(&std::fs::read(run.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
         let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
-        let decoded = decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &Device::flex()).unwrap();
+        let decoded = decode(
+            &network,
+            &header.config,
+            &[&instance],
+            EnvOptions::default(),
+            Selection::Greedy,
+            false,
+            &Device::flex(),
+        )
+        .unwrap();
         assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
     }
-    let bad = TrainConfig::from_toml(&CONFIG.replace("seed = 3", "seed = 3\nenvironment = \"gpu\"")).unwrap_err().to_string();
+    let bad =
+        TrainConfig::from_toml(&CONFIG.replace("seed = 3", "seed = 3\nenvironment = \"gpu\"")).unwrap_err().to_string();
     assert!(bad.contains("environment") || bad.contains("unknown variant"), "{bad}");
 }

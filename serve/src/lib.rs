@@ -24,11 +24,9 @@ impl std::fmt::Display for ServeError {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         match self {
             ServeError::Root(root, e) => write!(f, "{}: {e}", root.display()),
-            ServeError::NoIndex(root) => write!(
-                f,
-                "{}: no index.html to serve (give the repository root with --root)",
-                root.display()
-            ),
+            ServeError::NoIndex(root) => {
+                write!(f, "{}: no index.html to serve (give the repository root with --root)", root.display())
+            }
             ServeError::Bind(port, e) => write!(f, "port {port}: {e}"),
         }
     }
@@ -46,14 +44,11 @@ impl Server {
     /// Binds `127.0.0.1:port` (0 picks a free port) to serve `root`, which must hold an
     /// `index.html`.
     pub fn bind(root: &Path, port: u16) -> Result<Server, ServeError> {
-        let root = root
-            .canonicalize()
-            .map_err(|e| ServeError::Root(root.to_path_buf(), e))?;
+        let root = root.canonicalize().map_err(|e| ServeError::Root(root.to_path_buf(), e))?;
         if !root.join("index.html").is_file() {
             return Err(ServeError::NoIndex(root));
         }
-        let listener =
-            TcpListener::bind(("127.0.0.1", port)).map_err(|e| ServeError::Bind(port, e))?;
+        let listener = TcpListener::bind(("127.0.0.1", port)).map_err(|e| ServeError::Bind(port, e))?;
         Ok(Server { root, listener })
     }
 

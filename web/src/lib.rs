@@ -98,7 +98,13 @@ pub fn presets() -> Result<JsValue, JsError> {
     }
     let views: Vec<PresetView> = PRESETS
         .iter()
-        .map(|p| PresetView { name: p.name, structure: p.structure.name(), tasks: p.tasks, uavs: p.uavs, range: p.range })
+        .map(|p| PresetView {
+            name: p.name,
+            structure: p.structure.name(),
+            tasks: p.tasks,
+            uavs: p.uavs,
+            range: p.range,
+        })
         .collect();
     to_js(&views)
 }
@@ -208,7 +214,11 @@ pub fn solve(instance: JsValue, request: JsValue, progress: Option<js_sys::Funct
         "greedy" => Solver::Greedy,
         "random" => Solver::Random(seed),
         "search" => Solver::Search(SearchOptions { iterations: usize::MAX, seed, ..Default::default() }, None),
-        other => return Err(error(format!("unknown solver {other:?}: expected greedy, random or search (the model plans through Planner)"))),
+        other => {
+            return Err(error(format!(
+                "unknown solver {other:?}: expected greedy, random or search (the model plans through Planner)"
+            )))
+        }
     };
     if !(request.time_limit_ms.is_finite() && request.time_limit_ms > 0.0) {
         return Err(error("timeLimitMs must be a positive number of milliseconds"));
@@ -227,7 +237,9 @@ pub fn solve(instance: JsValue, request: JsValue, progress: Option<js_sys::Funct
                     best_reward: f64,
                     elapsed_ms: f64,
                 }
-                if let Ok(value) = to_js(&Progress { iteration: p.iteration, best_reward: p.best_reward, elapsed_ms: now - started }) {
+                if let Ok(value) =
+                    to_js(&Progress { iteration: p.iteration, best_reward: p.best_reward, elapsed_ms: now - started })
+                {
                     // A failing progress callback must not lose the plan: ignore it.
                     let _ = callback.call1(&JsValue::NULL, &value);
                 }
@@ -302,7 +314,11 @@ impl Planner {
             inspect: bool,
         }
         let instance = instance_from_js(instance)?;
-        let request: PlanRequest = if options.is_undefined() || options.is_null() { PlanRequest::default() } else { from_js(options, "plan options")? };
+        let request: PlanRequest = if options.is_undefined() || options.is_null() {
+            PlanRequest::default()
+        } else {
+            from_js(options, "plan options")?
+        };
         let model = Rc::clone(&self.model);
         Ok(wasm_bindgen_futures::future_to_promise(async move {
             let inference = InferenceOptions { samples: request.samples, symmetries: request.symmetries };
@@ -317,7 +333,8 @@ impl Planner {
             )
             .await
             .map_err(|e| JsValue::from(error(e)))?;
-            planned(&instance, &planned_model.rollout, Some(planned_model.source), planned_model.inspection.as_ref()).map_err(JsValue::from)
+            planned(&instance, &planned_model.rollout, Some(planned_model.source), planned_model.inspection.as_ref())
+                .map_err(JsValue::from)
         }))
     }
 }

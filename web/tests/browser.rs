@@ -61,9 +61,17 @@ fn tiny() -> Instance {
 
 async fn greedy_plan(model: &[u8], device: &Device, instance: &Instance) -> c2t::Plan {
     let (header, network) = from_bytes(model, device).unwrap();
-    let planned = plan_async(&network, &header.config, instance, EnvOptions::default(), InferenceOptions::default(), true, device)
-        .await
-        .unwrap();
+    let planned = plan_async(
+        &network,
+        &header.config,
+        instance,
+        EnvOptions::default(),
+        InferenceOptions::default(),
+        true,
+        device,
+    )
+    .await
+    .unwrap();
     assert!(c2t::validate(instance, &planned.rollout.plan).is_valid());
     planned.rollout.plan
 }

@@ -25,8 +25,8 @@ use burn::nn::BatchNorm;
 use burn::prelude::*;
 
 use super::decode::{batch_shape, decode_observed, DecodeError, Selection};
-use super::features::node_inputs;
 use super::decoder::RoundNorm;
+use super::features::node_inputs;
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::Instance;
 
@@ -65,7 +65,8 @@ pub fn calibrate_batch_norm_by_round(
         })
         .unzip();
     let device = device.clone().without_autodiff();
-    let round_norm = RoundNorm::from_statistics(Tensor::cat(means, 0).to_device(&device), Tensor::cat(vars, 0).to_device(&device));
+    let round_norm =
+        RoundNorm::from_statistics(Tensor::cat(means, 0).to_device(&device), Tensor::cat(vars, 0).to_device(&device));
     calibrated.decoder.set_round_norm(Some(round_norm));
     Ok((config.clone().with_round_statistics(Some(rounds)), calibrated))
 }

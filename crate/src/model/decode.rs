@@ -160,7 +160,16 @@ pub(crate) fn decode_observed(
     device: &Device,
     after_round: &mut dyn FnMut(),
 ) -> Result<Decoded, DecodeError> {
-    block_on(decode_with(network, config, instances, EnvOptions::default(), Picker::Policy(selection), false, device, after_round))
+    block_on(decode_with(
+        network,
+        config,
+        instances,
+        EnvOptions::default(),
+        Picker::Policy(selection),
+        false,
+        device,
+        after_round,
+    ))
 }
 
 /// Decodes a batch with the environment on the device ([`TensorEnv`]) instead of the
@@ -201,7 +210,13 @@ pub async fn decode_on_device_async(
         }
         let feasible = env.mask();
         let round = picks.len() + 1;
-        let inputs = RoundInputs { uav_state: env.uav_state(), feasible: feasible.clone(), history: env.history(), uav_padding: env.uav_padding(), round };
+        let inputs = RoundInputs {
+            uav_state: env.uav_state(),
+            feasible: feasible.clone(),
+            history: env.history(),
+            uav_padding: env.uav_padding(),
+            round,
+        };
         let outputs = network.round(&encoded, inputs);
         let picked = allocate(outputs.logits, feasible, selection, None, &mut noise, false);
         log_probs = log_probs.add(picked.log_prob);
@@ -234,7 +249,8 @@ pub async fn decode_on_device_async(
     if let Some(b) = envs.iter().position(|env| !env.is_done()) {
         return Err(DecodeError::Disagreement(b));
     }
-    let rollouts = envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
+    let rollouts =
+        envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
     Ok(Decoded { rollouts, log_probs, inspection: None })
 }
 
@@ -331,7 +347,8 @@ pub fn teacher_log_probs_after(
     let rounds: Vec<Vec<Vec<(usize, usize)>>> =
         teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
     let picker = Picker::Teacher(&rounds, unscored, order);
-    let decoded = block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
+    let decoded =
+        block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
     Ok(decoded.log_probs)
 }
 
@@ -348,7 +365,13 @@ enum Picker<'a> {
 /// The teacher's flat picks of a round, `[batch * uavs]`, `-1` where nothing is picked.
 /// A pair naming a UAV or node the instance lacks is an error here, before its flat
 /// index could be mistaken for another UAV's pair.
-fn teacher_choices(teacher: &[Vec<Vec<(usize, usize)>>], envs: &[Env<'_>], round: usize, uavs: usize, nodes: usize) -> Result<Vec<i64>, MdpError> {
+fn teacher_choices(
+    teacher: &[Vec<Vec<(usize, usize)>>],
+    envs: &[Env<'_>],
+    round: usize,
+    uavs: usize,
+    nodes: usize,
+) -> Result<Vec<i64>, MdpError> {
     let mut choices = vec![-1i64; envs.len() * uavs];
     for (b, env) in envs.iter().enumerate() {
         if env.is_done() {
@@ -423,16 +446,23 @@ async fn decode_with(
             Picker::Policy(selection) => (selection, None, None),
             Picker::Teacher(teacher, unscored, order) => {
                 let replayed: Vec<bool> = (0..batch).map(|b| round <= unscored.get(b).copied().unwrap_or(0)).collect();
-                (Selection::Greedy, Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order)), replayed.contains(&true).then_some(replayed))
+                (
+                    Selection::Greedy,
+                    Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order)),
+                    replayed.contains(&true).then_some(replayed),
+                )
             }
         };
-        let forced_tensor = forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
+        let forced_tensor =
+            forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
         let forced = forced.map(|(choices, _)| choices);
         let picked = allocate(outputs.logits, feasible, selection, forced_tensor, &mut noise, inspect);
         // Filled rather than multiplied by zero, so that a replayed pick the network finds
         // impossible (-inf) cannot turn the sum into NaN.
         log_probs = log_probs.add(match replayed {
-            Some(replayed) => picked.log_prob.mask_fill(Tensor::<1, Bool>::from_data(TensorData::new(replayed, [batch]), device), 0.0),
+            Some(replayed) => {
+                picked.log_prob.mask_fill(Tensor::<1, Bool>::from_data(TensorData::new(replayed, [batch]), device), 0.0)
+            }
             None => picked.log_prob,
         });
         // One read per round: the chosen pairs (exact as floats, being below 2^24), and
@@ -462,8 +492,13 @@ async fn decode_with(
             apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
         }
     }
-    let inspection = if inspect { Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes()).await?) } else { None };
-    let rollouts = envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
+    let inspection = if inspect {
+        Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes()).await?)
+    } else {
+        None
+    };
+    let rollouts =
+        envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
     Ok(Decoded { rollouts, log_probs, inspection })
 }
 
@@ -503,7 +538,11 @@ fn allocate(
     let mut choices = Vec::with_capacity(uavs);
     let mut log_prob = Tensor::<2>::zeros([batch, 1], &device);
     let mut first_probabilities = Vec::new();
-    let not_base = Tensor::<1, Int>::arange(0..nodes as i64, &device).not_equal_elem(0).reshape([1, 1, nodes]).repeat_dim(0, batch).repeat_dim(1, uavs);
+    let not_base = Tensor::<1, Int>::arange(0..nodes as i64, &device)
+        .not_equal_elem(0)
+        .reshape([1, 1, nodes])
+        .repeat_dim(0, batch)
+        .repeat_dim(1, uavs);
     for k in 0..uavs {
         let open_flat = open.clone().reshape([batch, uavs * nodes]);
         let any = open_flat.clone().any_dim(1);
@@ -532,13 +571,15 @@ fn allocate(
                 let index = match selection {
                     Selection::Greedy => masked.detach().argmax(1),
                     Selection::Sample => {
-                        let uniform = Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
+                        let uniform =
+                            Tensor::<2>::random([batch, uavs * nodes], Distribution::Uniform(1e-10, 1.0), &device);
                         masked.detach().add(uniform.log().neg().log().neg()).argmax(1)
                     }
                     Selection::SampleSeeded(seed) => {
                         let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
-                        let gumbel: Vec<f32> =
-                            (0..batch * uavs * nodes).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect();
+                        let gumbel: Vec<f32> = (0..batch * uavs * nodes)
+                            .map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32)
+                            .collect();
                         let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
                         masked.detach().add(gumbel).argmax(1)
                     }
@@ -571,7 +612,9 @@ impl Forced {
     /// From the round's flat picks, `[batch * uavs]` with `-1` for none.
     fn new(choices: &[i64], order: TeacherOrder, [batch, uavs, nodes]: [usize; 3], device: &Device) -> Self {
         match order {
-            TeacherOrder::Trace => Forced::Sequence(Tensor::from_data(TensorData::new(choices.to_vec(), [batch, uavs]), device)),
+            TeacherOrder::Trace => {
+                Forced::Sequence(Tensor::from_data(TensorData::new(choices.to_vec(), [batch, uavs]), device))
+            }
             TeacherOrder::Policy => {
                 let mut set = vec![false; batch * uavs * nodes];
                 for (k, &choice) in choices.iter().enumerate() {
@@ -616,7 +659,8 @@ impl Reads {
         if self.tensors.is_empty() {
             return Ok(Vec::new());
         }
-        let data = Tensor::cat(self.tensors, 0).into_data_async().await.map_err(|e| DecodeError::Read(format!("{e:?}")))?;
+        let data =
+            Tensor::cat(self.tensors, 0).into_data_async().await.map_err(|e| DecodeError::Read(format!("{e:?}")))?;
         let values = data.convert::<f32>().try_into_vec::<f32>().map_err(|e| DecodeError::Read(format!("{e:?}")))?;
         let mut rest = values.as_slice();
         Ok(self
@@ -635,7 +679,13 @@ fn rows(values: &[f32], width: usize, take_rows: usize, take_columns: usize) -> 
     values.chunks(width).take(take_rows).map(|r| r[..take_columns].to_vec()).collect()
 }
 
-fn round_view(env: &Env<'_>, choices: &[i64], history_attention: Option<&[f32]>, probabilities: &[&[f32]], nodes: usize) -> RoundView {
+fn round_view(
+    env: &Env<'_>,
+    choices: &[i64],
+    history_attention: Option<&[f32]>,
+    probabilities: &[&[f32]],
+    nodes: usize,
+) -> RoundView {
     let instance = env.instance();
     let (n, m1) = (instance.num_uavs(), instance.num_nodes());
     let history_attention = history_attention.map(|weights| rows(weights, nodes, n, m1)).unwrap_or_default();
@@ -664,7 +714,8 @@ async fn inspection(
     let mut at = Vec::with_capacity(layers.len());
     for layer in layers {
         let attention = reads.push(layer.attention.clone().slice([0..1]));
-        let norms = layer.message_norms.as_ref().map(|norms| (norms.dims()[1], reads.push(norms.clone().slice([0..1]))));
+        let norms =
+            layer.message_norms.as_ref().map(|norms| (norms.dims()[1], reads.push(norms.clone().slice([0..1]))));
         let weights = layer.channel_weights.clone().map(|w| reads.push(w));
         let mix = layer.mix.clone().map(|m| reads.push(m));
         at.push((attention, norms, weights, mix));
@@ -789,7 +840,8 @@ pub async fn plan_async(
     inspect: bool,
     device: &Device,
 ) -> Result<ModelPlan, DecodeError> {
-    let views: Vec<Instance> = if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
+    let views: Vec<Instance> =
+        if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
     let view_refs: Vec<&Instance> = views.iter().collect();
     let greedy = decode_async(network, config, &view_refs, env_options, Selection::Greedy, inspect, device).await?;
     let inspection = greedy.inspection;
@@ -800,7 +852,8 @@ pub async fn plan_async(
         .map(|(k, r)| (if k == 0 { PlanSource::Greedy } else { PlanSource::Symmetry { k } }, r))
         .collect();
     if options.samples > 0 {
-        let repeated: Vec<&Instance> = view_refs.iter().flat_map(|v| std::iter::repeat_n(*v, options.samples)).collect();
+        let repeated: Vec<&Instance> =
+            view_refs.iter().flat_map(|v| std::iter::repeat_n(*v, options.samples)).collect();
         // In chunks, so that the attention tensors stay within a WebGPU buffer's limits.
         for (c, chunk) in repeated.chunks(SAMPLE_CHUNK).enumerate() {
             let sampled = decode_async(network, config, chunk, env_options, Selection::Sample, false, device).await?;
@@ -815,7 +868,8 @@ pub async fn plan_async(
         let report = validate(instance, &candidate.plan);
         if report.is_valid() && best.as_ref().is_none_or(|(_, b)| report.metrics.reward > b.reward) {
             // Replay on the original instance, so that the trace's positions are its own.
-            let env = crate::mdp::replay(instance, &candidate.plan, env_options).or_else(|_| crate::mdp::replay(instance, &candidate.plan, EnvOptions::default()))?;
+            let env = crate::mdp::replay(instance, &candidate.plan, env_options)
+                .or_else(|_| crate::mdp::replay(instance, &candidate.plan, EnvOptions::default()))?;
             best = Some((source, Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }));
         }
     }

@@ -81,18 +81,17 @@ fn masked_max_pool(nodes: Tensor<3>, feasible: Tensor<3, Bool>) -> Tensor<3> {
     let [batch, n, d] = nodes.dims();
     let [_, uavs, _] = feasible.dims();
     let device = nodes.device();
-    let not_base = Tensor::<1, Bool>::from_data(
-        TensorData::new((0..n).map(|j| j != 0).collect::<Vec<_>>(), [n]),
-        &device,
-    )
-    .reshape([1, 1, n])
-    .repeat_dim(0, batch)
-    .repeat_dim(1, uavs);
+    let not_base =
+        Tensor::<1, Bool>::from_data(TensorData::new((0..n).map(|j| j != 0).collect::<Vec<_>>(), [n]), &device)
+            .reshape([1, 1, n])
+            .repeat_dim(0, batch)
+            .repeat_dim(1, uavs);
     let tasks = feasible.bool_and(not_base);
     // Adding MASKED puts every infeasible node far below every feasible one, whose value
     // is left unchanged (it gets exactly zero added).
     let penalty = Tensor::<3>::zeros([batch, uavs, n], &device).mask_fill(tasks.clone().bool_not(), MASKED);
-    let candidates = nodes.clone().detach().swap_dims(1, 2).reshape([batch, 1, d, n]).add(penalty.reshape([batch, uavs, 1, n]));
+    let candidates =
+        nodes.clone().detach().swap_dims(1, 2).reshape([batch, 1, d, n]).add(penalty.reshape([batch, uavs, 1, n]));
     let at = candidates.argmax(3).reshape([batch, uavs, d]);
     let gathered = nodes.gather(1, at);
     let any = tasks.any_dim(2).float();
@@ -215,7 +214,8 @@ impl DecoderConfig {
             pha: self.use_pha.then(|| ProspectiveHistoryAttentionConfig::new(self.d_model).init(device)),
             uav_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             uav_norm: BatchNormConfig::new(self.d_model).init(device),
-            round_norm: (self.round_statistics > 0).then(|| RoundNorm::new(self.round_statistics, self.d_model, device)),
+            round_norm: (self.round_statistics > 0)
+                .then(|| RoundNorm::new(self.round_statistics, self.d_model, device)),
             frozen_statistics: self.frozen_statistics,
             cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             d_model: self.d_model,

@@ -57,7 +57,9 @@ pub fn node_inputs(
             let channels_of = CausalChannels::from_dependency(&dependency, hops);
             let n = instance.num_nodes();
             for r in 1..=hops {
-                for (c, operator) in [channels_of.successor_operator(r), channels_of.predecessor_operator(r)].iter().enumerate() {
+                for (c, operator) in
+                    [channels_of.successor_operator(r), channels_of.predecessor_operator(r)].iter().enumerate()
+                {
                     let base = ((b * channels) + 2 * (r - 1) + c) * nodes * nodes;
                     for i in 0..n {
                         dense[base + i * nodes..base + i * nodes + n].copy_from_slice(&operator[i * n..(i + 1) * n]);
@@ -117,7 +119,14 @@ pub fn round_data(envs: &[Env<'_>], uavs: usize, nodes: usize) -> RoundData {
 
 impl RoundData {
     /// Moves the round's inputs to the device.
-    pub fn to_tensors(&self, round: usize, batch: usize, uavs: usize, nodes: usize, device: &Device) -> super::decoder::RoundInputs {
+    pub fn to_tensors(
+        &self,
+        round: usize,
+        batch: usize,
+        uavs: usize,
+        nodes: usize,
+        device: &Device,
+    ) -> super::decoder::RoundInputs {
         super::decoder::RoundInputs {
             uav_state: Tensor::from_data(TensorData::new(self.uav_state.clone(), [batch, uavs, 3]), device),
             feasible: Tensor::from_data(TensorData::new(self.feasible.clone(), [batch, uavs, nodes]), device),

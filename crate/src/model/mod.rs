@@ -127,7 +127,10 @@ impl PolicyConfig {
     /// Checks the configuration before it builds anything.
     pub fn check(&self) -> Result<(), String> {
         if self.d_model == 0 || self.n_heads == 0 || self.d_model % self.n_heads != 0 {
-            return Err(format!("d_model ({}) must be a positive multiple of n_heads ({})", self.d_model, self.n_heads));
+            return Err(format!(
+                "d_model ({}) must be a positive multiple of n_heads ({})",
+                self.d_model, self.n_heads
+            ));
         }
         if self.n_layers == 0 || self.d_ff == 0 || self.max_hops == 0 {
             return Err("n_layers, d_ff and max_hops must be positive".into());

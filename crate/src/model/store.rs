@@ -48,7 +48,11 @@ pub enum StoreError {
 }
 
 /// Serializes a network and its configuration.
-pub fn to_bytes(config: &PolicyConfig, network: &PolicyNetwork, metadata: BTreeMap<String, String>) -> Result<Vec<u8>, StoreError> {
+pub fn to_bytes(
+    config: &PolicyConfig,
+    network: &PolicyNetwork,
+    metadata: BTreeMap<String, String>,
+) -> Result<Vec<u8>, StoreError> {
     let header = ModelHeader { format: MODEL_FORMAT.to_string(), config: config.clone(), metadata };
     let header = serde_json::to_vec(&header).map_err(|e| StoreError::Header(e.to_string()))?;
     let weights = network.clone().into_record().into_bytes().map_err(|e| StoreError::Weights(e.to_string()))?;
@@ -78,7 +82,8 @@ pub fn read_header(bytes: &[u8]) -> Result<(ModelHeader, &[u8]), StoreError> {
 pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(ModelHeader, PolicyNetwork), StoreError> {
     let (header, weights) = read_header(bytes)?;
     let network = header.config.init(device).map_err(StoreError::Config)?;
-    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(weights.to_vec())).map_err(|e| StoreError::Weights(e.to_string()))?;
+    let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(weights.to_vec()))
+        .map_err(|e| StoreError::Weights(e.to_string()))?;
     let network = network.try_load_record(record).map_err(|e| StoreError::Weights(e.to_string()))?;
     Ok((header, network))
 }

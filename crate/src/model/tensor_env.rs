@@ -133,9 +133,11 @@ impl TensorEnv {
         let missing = self.prerequisites.clone().matmul(undone).reshape([batch, nodes]);
         let unlocked = self.task.clone().bool_and(self.completed.clone().bool_not()).bool_and(missing.lower_elem(0.5));
         // The leg to each node and the way home must fit what is left of the range.
-        let offset = self.pos.clone().reshape([batch, uavs, 1, 2]).sub(self.node_pos.clone().reshape([batch, 1, nodes, 2]));
+        let offset =
+            self.pos.clone().reshape([batch, uavs, 1, 2]).sub(self.node_pos.clone().reshape([batch, 1, nodes, 2]));
         let leg = offset.clone().mul(offset).sum_dim(3).sqrt().reshape([batch, uavs, nodes]);
-        let total = leg.add(self.flown.clone().reshape([batch, uavs, 1])).add(self.home.clone().reshape([batch, 1, nodes]));
+        let total =
+            leg.add(self.flown.clone().reshape([batch, uavs, 1])).add(self.home.clone().reshape([batch, 1, nodes]));
         let limit = self.range.clone().add_scalar(RANGE_TOLERANCE as f32 - RANGE_MARGIN).reshape([batch, uavs, 1]);
         let in_range = total.lower_equal(limit);
         let flying = self.returned.clone().bool_not().reshape([batch, uavs, 1]);
@@ -190,7 +192,10 @@ impl TensorEnv {
         let home = node.clone().equal_elem(BASE as i64);
         self.returned = self.returned.clone().bool_or(moves.clone().bool_and(home.clone()));
         let to_task = moves.bool_and(home.bool_not());
-        let columns = Tensor::<1, Int>::arange(0..nodes as i64, &device).reshape([1, 1, nodes]).repeat_dim(0, batch).repeat_dim(1, uavs);
+        let columns = Tensor::<1, Int>::arange(0..nodes as i64, &device)
+            .reshape([1, 1, nodes])
+            .repeat_dim(0, batch)
+            .repeat_dim(1, uavs);
         let visited = columns
             .equal(node.reshape([batch, uavs, 1]).repeat_dim(2, nodes))
             .bool_and(to_task.reshape([batch, uavs, 1]).repeat_dim(2, nodes));
