@@ -1,9 +1,10 @@
 #!/usr/bin/env bash
 # The whole test suite: the formatting check; unit, integration and property tests of
 # every crate (the exact solver included); the wasm build of the core compared byte for
-# byte with the native build; the wasm-bindgen tests of the browser build in headless Chromium (generator,
-# shipped weights, CPU against WebGPU); and the end-to-end suite that drives the planner
-# page. Installs what is missing first (scripts/install-deps.sh). Any failure fails it.
+# byte with the native build; the wasm-bindgen tests of the browser build in headless
+# Chromium (generator, shipped weights, CPU against WebGPU); and the end-to-end suite that
+# drives the planner page. Installs what is missing first (scripts/install-deps.sh all).
+# Any failure fails it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
