@@ -319,3 +319,171 @@ mod tensor_environment {
         }
     }
 }
+
+/// Checks the MDP's mask from outside, at every decision of a full-information episode:
+/// for each UAV still to choose this round and each task, the plan so far (the rounds
+/// played and this round's picks) with that task appended to that UAV's route passes the
+/// validator exactly when the pair is open. The validator is written from the format's
+/// semantics without the MDP, so a bug in how the MDP tracks distance flown, completion or
+/// the round's picks shows up as a disagreement.
+struct ValidatorAgrees<P>(P);
+
+impl<P: Policy> Policy for ValidatorAgrees<P> {
+    fn choose(&mut self, env: &Env<'_>, action: &JointAction) -> (usize, usize) {
+        let instance = env.instance();
+        let mut so_far = env.plan();
+        for &(u, j) in action.pairs() {
+            if j != BASE {
+                so_far.routes[u].push(j);
+            }
+        }
+        let pending: Vec<usize> = action.pending().collect();
+        for &u in &pending {
+            for j in 1..instance.num_nodes() {
+                let mut extended = so_far.clone();
+                extended.routes[u].push(j);
+                let report = validate(instance, &extended);
+                assert_eq!(
+                    action.is_feasible(u, j),
+                    report.is_valid(),
+                    "UAV {u}, task {j}, after {:?}: the mask says {}, the validator {:?}",
+                    so_far.routes,
+                    action.is_feasible(u, j),
+                    report.violations
+                );
+            }
+        }
+        self.0.choose(env, action)
+    }
+}
+
+/// Every route set of `uavs` routes over tasks `1..=tasks`: each task left out or placed at
+/// any position of any route, so that every set arises exactly once.
+fn all_route_sets(tasks: usize, uavs: usize) -> Vec<Vec<Vec<usize>>> {
+    let mut sets = vec![vec![Vec::new(); uavs]];
+    for task in 1..=tasks {
+        let mut next = Vec::new();
+        for set in &sets {
+            next.push(set.clone());
+            for u in 0..uavs {
+                for at in 0..=set[u].len() {
+                    let mut placed = set.clone();
+                    placed[u].insert(at, task);
+                    next.push(placed);
+                }
+            }
+        }
+        sets = next;
+    }
+    sets
+}
+
+/// A tiny instance with a dense random DAG: up to 6 tasks, 2 UAVs of uneven ranges.
+fn tiny_dense() -> impl Strategy<Value = Instance> {
+    (1usize..=6, 0.3f64..0.9, any::<u64>()).prop_map(|(m, density, seed)| {
+        let mut rng = Rng::seed_from(seed);
+        let point = |rng: &mut Rng| DVec2::new(rng.next_f64(), rng.next_f64());
+        let tasks = (0..m).map(|_| Task { pos: point(&mut rng), reward: rng.uniform(0.5, 2.0) }).collect();
+        let mut label: Vec<usize> = (1..=m).collect();
+        rng.shuffle(&mut label);
+        let mut deps = Vec::new();
+        for a in 0..m {
+            for b in a + 1..m {
+                if rng.chance(density) {
+                    deps.push((label[a], label[b]));
+                }
+            }
+        }
+        let uavs = (0..2).map(|_| Uav { range: rng.uniform(0.6, 2.5) }).collect();
+        Instance::new("tiny-dense", point(&mut rng), tasks, deps, uavs).expect("a DAG by construction")
+    })
+}
+
+/// Moves that turn a valid plan into a nearby one that may break a rule.
+fn mutated(plan: &c2t::Plan, kind: usize, a: usize, b: usize) -> c2t::Plan {
+    let mut routes = plan.routes.clone();
+    let n = routes.len();
+    let (ra, rb) = (a % n, b % n);
+    match kind {
+        // Swap two tasks of one route.
+        0 if routes[ra].len() >= 2 => {
+            let len = routes[ra].len();
+            routes[ra].swap(a % len, b % len);
+        }
+        // Drop a task.
+        1 if !routes[ra].is_empty() => {
+            let len = routes[ra].len();
+            routes[ra].remove(b % len);
+        }
+        // Move a task to another route, at some position.
+        2 if !routes[ra].is_empty() => {
+            let len = routes[ra].len();
+            let task = routes[ra].remove(a % len);
+            let at = b % (routes[rb].len() + 1);
+            routes[rb].insert(at, task);
+        }
+        // Visit a task twice.
+        3 if !routes[ra].is_empty() => {
+            let task = routes[ra][a % routes[ra].len()];
+            routes[rb].push(task);
+        }
+        _ => {}
+    }
+    c2t::Plan { instance: plan.instance.clone(), routes }
+}
+
+proptest! {
+    #![proptest_config(ProptestConfig { cases: 64, ..ProptestConfig::default() })]
+
+    #[test]
+    fn the_validator_accepts_exactly_the_open_pairs(instance in any_instance(), seed in any::<u64>()) {
+        prop_assume!(instance.num_tasks() <= 60);
+        rollout(&instance, EnvOptions::full_information(), &mut ValidatorAgrees(RandomPolicy::new(seed))).unwrap();
+    }
+
+    /// The MDP-based exhaustive search finds the best reward of all route sets, each
+    /// judged by the validator alone, on tiny instances where precedence binds.
+    #[test]
+    fn exhaustive_search_finds_the_best_of_all_route_sets(instance in tiny_dense()) {
+        let best = all_route_sets(instance.num_tasks(), 2)
+            .into_iter()
+            .map(|routes| validate(&instance, &c2t::Plan { instance: String::new(), routes }))
+            .filter(|report| report.is_valid())
+            .map(|report| report.metrics.reward)
+            .fold(0.0, f64::max);
+        let found = validate(&instance, &c2t::exact::exhaustive(&instance));
+        prop_assert!(found.is_valid());
+        prop_assert!((found.metrics.reward - best).abs() < 1e-9, "exhaustive {} against {best}", found.metrics.reward);
+        #[cfg(feature = "exact")]
+        {
+            let mip = c2t::exact::solve_mip(&instance, &c2t::exact::MipOptions::default(), None).unwrap();
+            prop_assert_eq!(mip.status, c2t::exact::MipStatus::Optimal);
+            prop_assert!((mip.objective - best).abs() < 1e-9, "MIP {} against {best}", mip.objective);
+        }
+    }
+
+    /// The validator and the MDP's replay, two implementations of the same rules, agree on
+    /// plans near valid ones: swapped, dropped, moved and repeated tasks.
+    #[test]
+    fn the_validator_and_replay_agree_on_mutated_plans(
+        instance in any_instance(), seed in any::<u64>(), kind in 0usize..4, a in any::<usize>(), b in any::<usize>()
+    ) {
+        let outcome = rollout(&instance, EnvOptions::full_information(), &mut RandomPolicy::new(seed)).unwrap();
+        let plan = mutated(&outcome.plan, kind, a, b);
+        let valid = validate(&instance, &plan).is_valid();
+        let replayed = replay(&instance, &plan, EnvOptions::full_information());
+        prop_assert_eq!(valid, replayed.is_ok(), "plan {:?}: validator {}, replay {:?}", plan.routes, valid, replayed.err());
+    }
+}
+
+/// The route sets enumerated are all distinct and as many as there are: with 3 tasks and
+/// 2 UAVs, 1 + 3·2 + 3·2·3 + 6·4 = 49.
+#[test]
+fn all_route_sets_are_enumerated_once() {
+    let sets = all_route_sets(3, 2);
+    assert_eq!(sets.len(), 49);
+    let mut sorted = sets.clone();
+    sorted.sort();
+    sorted.dedup();
+    assert_eq!(sorted.len(), sets.len());
+}
