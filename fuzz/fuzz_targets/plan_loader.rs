@@ -2,7 +2,8 @@
 //!
 //! Whatever `Plan::from_plan_or_trace_json` accepts is checked against a fixed small
 //! instance by the validator and replayed through the MDP. Neither may panic, and the two
-//! must agree: a plan the validator passes must replay, to the validator's reward.
+//! must agree: a plan replays exactly when the validator passes it, and then to the
+//! validator's reward and routes.
 #![no_main]
 
 use std::sync::OnceLock;
@@ -45,6 +46,13 @@ fuzz_target!(|data: &[u8]| {
     let instance = instance();
     let report = validate(instance, &plan);
     let replayed = replay(instance, &plan, EnvOptions::default());
+    assert_eq!(
+        report.is_valid(),
+        replayed.is_ok(),
+        "the validator says {:?} and replay {:?} of {plan:?}",
+        report.violations,
+        replayed.as_ref().err()
+    );
     if report.is_valid() {
         let env = replayed.unwrap_or_else(|e| panic!("the validator passes {plan:?} but replay fails: {e}"));
         assert_eq!(env.reward(), report.metrics.reward, "replay and validator disagree on the reward of {plan:?}");
