@@ -21,8 +21,46 @@ impl Family {
     /// Parses a family name: a preset (`T100U4`, `T120U4-long-chain`, see `c2t presets`), or
     /// `T<m>U<n>[-<structure>][@<range>]`, where the structure defaults to mixed and the
     /// range to the paper's convention: 1.8 for mixed (the scale tests), 2.0 for the other
-    /// structures (the structure tests).
+    /// structures (the structure tests). Either may be followed by `+key=value` changes to
+    /// the generator: `layout=disk|square|clusters|ring`, `base=annulus|anywhere|centre`,
+    /// `deps=P` (the probability that a task anchors a dependency pattern, 0 to 1; the
+    /// paper's is 0.6) and `depth=H` (dependency chains of up to H hops; the paper's is 3).
     pub fn parse(text: &str) -> Result<Self, GeneratorError> {
+        let mut parts = text.split('+');
+        let head = parts.next().unwrap_or_default();
+        let mut family = Self::parse_size(head)?;
+        for change in parts {
+            let bad = |why: &str| GeneratorError::BadParameter(format!("family {text:?}: {change:?}: {why}"));
+            let (key, value) = change.split_once('=').ok_or_else(|| bad("expected key=value"))?;
+            let config = &mut family.config;
+            match key {
+                "layout" => config.layout = crate::generator::Layout::parse(value)?,
+                "base" => config.base = crate::generator::BasePlacement::parse(value)?,
+                "deps" => {
+                    config.anchor_probability = value
+                        .parse::<f64>()
+                        .ok()
+                        .filter(|p| (0.0..=1.0).contains(p))
+                        .ok_or_else(|| bad("deps must be a probability from 0 to 1"))?
+                }
+                "depth" => {
+                    let hops = value
+                        .parse::<usize>()
+                        .ok()
+                        .filter(|&h| (1..=20).contains(&h))
+                        .ok_or_else(|| bad("depth must be 1 to 20 hops"))?;
+                    config.rings = hops + 1;
+                }
+                _ => return Err(bad("unknown change: expected layout, base, deps or depth")),
+            }
+        }
+        crate::generator::generate(&family.config, 0, 0)?;
+        family.name = text.to_string();
+        Ok(family)
+    }
+
+    /// A preset or `T<m>U<n>[-<structure>][@<range>]`, without changes.
+    fn parse_size(text: &str) -> Result<Self, GeneratorError> {
         if let Ok(preset) = Preset::find(text) {
             return Ok(Self { name: preset.name.to_string(), config: preset.config() });
         }
@@ -59,7 +97,34 @@ pub enum Suite {
     Structures,
     /// Table III: T150U6 Mixed under perception radii from full information down to 0.2.
     Observability,
+    /// Ours, not the paper's: families that differ from the training mix in what a user
+    /// would change (the base, where the tasks lie, how many dependencies and how deep,
+    /// sizes, team sizes, ranges, small hand-sized instances), with the greedy heuristic,
+    /// the search and every model of the index. See [`ROBUSTNESS_FAMILIES`].
+    Robustness,
 }
+
+/// The families of the robustness suite, fixed before any model was trained against
+/// them (docs/RESULTS.md lists them with their reasons). The first is the training mix's
+/// own Mixed T100U4, for reference.
+pub const ROBUSTNESS_FAMILIES: &[&str] = &[
+    "T100U4",
+    "T100U4+base=anywhere",
+    "T100U4+base=centre",
+    "T100U4+layout=square",
+    "T100U4+layout=clusters",
+    "T100U4+layout=ring",
+    "T100U4+deps=0",
+    "T100U4+deps=1",
+    "T100U4-long-chain+depth=7",
+    "T20U2",
+    "T300U8",
+    "T100U2",
+    "T100U8",
+    "T100U4@1.2",
+    "T100U4@3.0",
+    "T12U2+layout=square+base=anywhere",
+];
 
 /// A model the suites name, by variant (`c2t-ja`, `am-joint`, `no-cga`, `no-pha`, `no-ce`).
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -78,13 +143,14 @@ pub struct SuiteMethod {
 }
 
 impl Suite {
-    pub const ALL: [Suite; 3] = [Suite::Scale, Suite::Structures, Suite::Observability];
+    pub const ALL: [Suite; 4] = [Suite::Scale, Suite::Structures, Suite::Observability, Suite::Robustness];
 
     pub fn name(self) -> &'static str {
         match self {
             Suite::Scale => "scale",
             Suite::Structures => "structures",
             Suite::Observability => "observability",
+            Suite::Robustness => "robustness",
         }
     }
 
@@ -98,6 +164,7 @@ impl Suite {
             Suite::Scale => &["T80U4", "T80U6", "T100U4", "T100U6", "T150U4", "T150U6", "T200U4", "T200U6"],
             Suite::Structures => &["T120U4-mixed", "T120U4-divergent", "T120U4-convergent", "T120U4-long-chain"],
             Suite::Observability => &["T150U6"],
+            Suite::Robustness => ROBUSTNESS_FAMILIES,
         };
         names.iter().map(|n| n.to_string()).collect()
     }
@@ -131,6 +198,15 @@ impl Suite {
                 }
                 methods
             }
+            Suite::Robustness => vec![
+                plain(format!("search {time} s=search,time={time}")),
+                plain("greedy heuristic=greedy".to_string()),
+                with_model("c2t-ja", "C2T-JA", ""),
+                with_model("am-joint", "AM-joint", ""),
+                with_model("no-cga", "w/o CGA", ""),
+                with_model("no-pha", "w/o PHA", ""),
+                with_model("no-ce", "w/o CE", ""),
+            ],
             Suite::Observability => {
                 let mut methods = vec![with_model("c2t-ja", "C2T-JA static", "")];
                 for radius in ["0.5", "0.4", "0.3", "0.2"] {
@@ -209,6 +285,27 @@ mod tests {
         assert!(Family::parse("T30").is_err());
         assert!(Family::parse("T30U2-spiral").is_err());
         assert!(Family::parse("T0U2").is_err());
+        let changed = Family::parse("T40U3-long-chain@1.5+layout=ring+base=centre+deps=0.9+depth=5").unwrap();
+        assert_eq!(changed.name, "T40U3-long-chain@1.5+layout=ring+base=centre+deps=0.9+depth=5");
+        let c = &changed.config;
+        assert_eq!((c.structure, c.tasks, c.uavs, c.range), (Structure::LongChain, 40, 3, 1.5));
+        assert_eq!(
+            (c.layout, c.base, c.anchor_probability, c.rings),
+            (crate::Layout::Ring, crate::BasePlacement::Centre, 0.9, 6)
+        );
+        for (bad, says) in [
+            ("T40U3+deps=2", "deps must be a probability"),
+            ("T40U3+depth=0", "depth must be 1 to 20"),
+            ("T40U3+colour=red", "unknown change"),
+            ("T40U3+layout", "expected key=value"),
+            ("T40U3+layout=spiral", "unknown task layout"),
+        ] {
+            let err = Family::parse(bad).unwrap_err().to_string();
+            assert!(err.contains(says), "{bad}: {err}");
+        }
+        for name in ROBUSTNESS_FAMILIES {
+            Family::parse(name).unwrap_or_else(|e| panic!("{name}: {e}"));
+        }
     }
 
     #[test]

@@ -83,6 +83,59 @@ impl std::fmt::Display for Structure {
     }
 }
 
+/// Where the tasks lie. The paper's is [`Layout::Disk`]; the others place the same number
+/// of tasks elsewhere, for measuring how a model trained on the disk holds up. Whatever the
+/// layout, rings and sectors are taken around the centre of the square over the layout's
+/// extent, so the dependency patterns are built the same way.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum Layout {
+    /// Uniform by area in the central disk of radius [`GeneratorConfig::task_radius`].
+    #[default]
+    Disk,
+    /// Uniform in the whole unit square.
+    Square,
+    /// Around four centres drawn in `[0.15, 0.85]^2`, each task uniform in a disk of
+    /// radius 0.1 around one of them.
+    Clusters,
+    /// Uniform by area in the annulus of radii 0.3 and 0.4 around the centre.
+    Ring,
+}
+
+/// Where the base lies. The paper's is [`BasePlacement::Annulus`], outside the task disk.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub enum BasePlacement {
+    /// Uniform by area in the annulus between [`GeneratorConfig::base_inner_radius`] and
+    /// [`GeneratorConfig::base_outer_radius`] around the centre.
+    #[default]
+    Annulus,
+    /// Uniform in the unit square, so possibly among the tasks.
+    Anywhere,
+    /// At the centre of the square, in the middle of the tasks.
+    Centre,
+}
+
+macro_rules! named_enum {
+    ($type:ident, $what:literal, $($variant:ident => $name:literal),+) => {
+        impl $type {
+            /// Every value, in declaration order.
+            pub const ALL: &'static [$type] = &[$($type::$variant),+];
+
+            /// The name used in family names and on the command line.
+            pub fn name(self) -> &'static str {
+                match self { $($type::$variant => $name),+ }
+            }
+
+            /// Parses a name as written by `name`.
+            pub fn parse(text: &str) -> Result<Self, GeneratorError> {
+                crate::parse_name(text, Self::ALL, Self::name, $what).map_err(GeneratorError::BadParameter)
+            }
+        }
+    };
+}
+
+named_enum!(Layout, "task layout", Disk => "disk", Square => "square", Clusters => "clusters", Ring => "ring");
+named_enum!(BasePlacement, "base placement", Annulus => "annulus", Anywhere => "anywhere", Centre => "centre");
+
 /// Everything that shapes a generated instance. Defaults are the values we use for the
 /// paper's settings; every field may be changed.
 #[derive(Debug, Clone, PartialEq)]
@@ -114,6 +167,10 @@ pub struct GeneratorConfig {
     pub anchor_probability: f64,
     /// Largest number of dependents of a fan-out or prerequisites of a fan-in. Default 3.
     pub max_fan: usize,
+    /// Where the tasks lie. Default [`Layout::Disk`], the paper's.
+    pub layout: Layout,
+    /// Where the base lies. Default [`BasePlacement::Annulus`], the paper's.
+    pub base: BasePlacement,
 }
 
 impl GeneratorConfig {
@@ -132,7 +189,22 @@ impl GeneratorConfig {
             base_outer_radius: 0.5,
             anchor_probability: 0.6,
             max_fan: 3,
+            layout: Layout::Disk,
+            base: BasePlacement::Annulus,
         }
+    }
+
+    /// What sets this configuration apart from the paper's layout, for instance names:
+    /// empty for the paper's, else `-square`, `-base-anywhere` and the like.
+    pub fn variation_label(&self) -> String {
+        let mut label = String::new();
+        if self.layout != Layout::Disk {
+            label += &format!("-{}", self.layout.name());
+        }
+        if self.base != BasePlacement::Annulus {
+            label += &format!("-base-{}", self.base.name());
+        }
+        label
     }
 
     /// The short size label, for instance `T100U4`.
@@ -160,11 +232,13 @@ impl GeneratorConfig {
         if !(self.min_distance.is_finite() && self.min_distance >= 0.0) {
             return bad("min_distance must be finite and not negative");
         }
-        if !(self.base_inner_radius > self.task_radius
-            && self.base_inner_radius <= self.base_outer_radius
-            && self.base_outer_radius <= 0.5)
-        {
-            return bad("the base annulus needs task_radius < base_inner_radius <= base_outer_radius <= 0.5");
+        if self.base == BasePlacement::Annulus {
+            if !(self.base_inner_radius <= self.base_outer_radius && self.base_outer_radius <= 0.5) {
+                return bad("the base annulus needs base_inner_radius <= base_outer_radius <= 0.5");
+            }
+            if self.layout == Layout::Disk && self.base_inner_radius <= self.task_radius {
+                return bad("the base annulus must lie outside the task disk: task_radius < base_inner_radius");
+            }
         }
         if !(0.0..=1.0).contains(&self.anchor_probability) {
             return bad("anchor_probability must lie in [0, 1]");
@@ -241,7 +315,7 @@ pub fn generate(config: &GeneratorConfig, seed: u64, index: u64) -> Result<Insta
     let dependencies = build_dependencies(config, &placed, &mut rng);
     let tasks = placed.iter().map(|p| Task { pos: p.pos, reward: 1.0 }).collect();
     let uavs = vec![Uav { range: config.range }; config.uavs];
-    let name = format!("{}-{}-{seed}-{index}", config.size_label(), config.structure);
+    let name = format!("{}-{}{}-{seed}-{index}", config.size_label(), config.structure, config.variation_label());
     Instance::new(name, base, tasks, dependencies, uavs)
         .map_err(|e| GeneratorError::BadParameter(format!("generated an invalid instance ({e}); this is a bug")))
 }
@@ -260,17 +334,75 @@ fn polar(radius: f64, angle: f64) -> DVec2 {
     CENTRE + DVec2::new(radius * libm::cos(angle), radius * libm::sin(angle))
 }
 
+/// The cluster centres of [`Layout::Clusters`].
+const CLUSTERS: usize = 4;
+/// The radius of each cluster of [`Layout::Clusters`].
+const CLUSTER_RADIUS: f64 = 0.1;
+/// The inner and outer radii of [`Layout::Ring`].
+const RING_RADII: (f64, f64) = (0.3, 0.4);
+
+/// The area tasks are spread over, which sets the crowding distance.
+fn layout_area(config: &GeneratorConfig) -> f64 {
+    use std::f64::consts::PI;
+    match config.layout {
+        Layout::Disk => PI * config.task_radius * config.task_radius,
+        Layout::Square => 1.0,
+        Layout::Clusters => CLUSTERS as f64 * PI * CLUSTER_RADIUS * CLUSTER_RADIUS,
+        Layout::Ring => PI * (RING_RADII.1 * RING_RADII.1 - RING_RADII.0 * RING_RADII.0),
+    }
+}
+
+/// A candidate task position, and its share of the layout's squared radius around the
+/// centre (which ring it is in) and its turn (which sector).
+fn candidate(config: &GeneratorConfig, centres: &[DVec2], rng: &mut Rng) -> (DVec2, f64, f64) {
+    let around_centre = |pos: DVec2, largest_squared: f64| {
+        let offset = pos - CENTRE;
+        let turn = libm::atan2(offset.y, offset.x).rem_euclid(std::f64::consts::TAU) / std::f64::consts::TAU;
+        (pos, (offset.length_squared() / largest_squared).min(1.0), turn.min(1.0 - f64::EPSILON))
+    };
+    match config.layout {
+        Layout::Disk => {
+            // Area-uniform sampling: the squared radius is uniform.
+            let share = rng.next_f64();
+            let turn = rng.next_f64();
+            let radius = config.task_radius * share.sqrt();
+            (polar(radius, std::f64::consts::TAU * turn), share, turn)
+        }
+        Layout::Square => {
+            let pos = DVec2::new(rng.next_f64(), rng.next_f64());
+            around_centre(pos, 0.5)
+        }
+        Layout::Clusters => {
+            let centre = centres[rng.below(centres.len())];
+            let radius = CLUSTER_RADIUS * rng.next_f64().sqrt();
+            let angle = rng.uniform(0.0, std::f64::consts::TAU);
+            let pos = (centre + DVec2::new(radius * libm::cos(angle), radius * libm::sin(angle)))
+                .clamp(DVec2::ZERO, DVec2::ONE);
+            around_centre(pos, 0.5)
+        }
+        Layout::Ring => {
+            let (inner, outer) = (RING_RADII.0 * RING_RADII.0, RING_RADII.1 * RING_RADII.1);
+            let squared = rng.uniform(inner, outer);
+            let turn = rng.next_f64();
+            let pos = polar(squared.sqrt(), std::f64::consts::TAU * turn);
+            (pos, (squared - inner) / (outer - inner), turn)
+        }
+    }
+}
+
 fn place_tasks(config: &GeneratorConfig, rng: &mut Rng) -> Vec<Placed> {
-    let area = std::f64::consts::PI * config.task_radius * config.task_radius;
+    let area = layout_area(config);
     let mut min_distance = config.min_distance.min(0.6 * (area / config.tasks as f64).sqrt());
+    let centres: Vec<DVec2> = match config.layout {
+        Layout::Clusters => {
+            (0..CLUSTERS).map(|_| DVec2::new(rng.uniform(0.15, 0.85), rng.uniform(0.15, 0.85))).collect()
+        }
+        _ => Vec::new(),
+    };
     let mut placed: Vec<Placed> = Vec::with_capacity(config.tasks);
     let mut failures = 0;
     while placed.len() < config.tasks {
-        // Area-uniform sampling: the squared radius is uniform.
-        let share = rng.next_f64();
-        let turn = rng.next_f64();
-        let radius = config.task_radius * share.sqrt();
-        let pos = polar(radius, std::f64::consts::TAU * turn);
+        let (pos, share, turn) = candidate(config, &centres, rng);
         let crowded = placed.iter().any(|p| p.pos.distance_squared(pos) < min_distance * min_distance);
         if crowded {
             failures += 1;
@@ -281,7 +413,7 @@ fn place_tasks(config: &GeneratorConfig, rng: &mut Rng) -> Vec<Placed> {
             continue;
         }
         failures = 0;
-        // Equal-area rings: ring k holds squared radii in [k/K, (k+1)/K) of the disk's.
+        // Equal-area rings: ring k holds squared radii in [k/K, (k+1)/K) of the layout's.
         let ring = ((share * config.rings as f64) as usize).min(config.rings - 1);
         let sector = ((turn * config.sectors as f64) as usize).min(config.sectors - 1);
         placed.push(Placed { pos: pos.clamp(DVec2::ZERO, DVec2::ONE), ring, sector });
@@ -290,6 +422,11 @@ fn place_tasks(config: &GeneratorConfig, rng: &mut Rng) -> Vec<Placed> {
 }
 
 fn place_base(config: &GeneratorConfig, rng: &mut Rng) -> DVec2 {
+    match config.base {
+        BasePlacement::Annulus => {}
+        BasePlacement::Anywhere => return DVec2::new(rng.next_f64(), rng.next_f64()),
+        BasePlacement::Centre => return CENTRE,
+    }
     let inner = config.base_inner_radius * config.base_inner_radius;
     let outer = config.base_outer_radius * config.base_outer_radius;
     let radius = rng.uniform(inner, outer).sqrt();
@@ -603,5 +740,76 @@ mod tests {
         assert!(Structure::parse("spiral").is_err());
         assert_eq!(Structure::parse("Long-Chain").unwrap(), Structure::LongChain);
         assert!(Preset::find("t100u4").is_ok());
+        assert!(Layout::parse("spiral")
+            .unwrap_err()
+            .to_string()
+            .contains("expected one of disk, square, clusters, ring"));
+        assert_eq!(BasePlacement::parse("centre").unwrap(), BasePlacement::Centre);
+    }
+
+    /// Each layout puts its tasks where it says, every structure still builds its patterns
+    /// there, and each base placement puts the base where it says.
+    #[test]
+    fn layouts_and_base_placements_put_things_where_they_say() {
+        for layout in Layout::ALL.iter().copied() {
+            for structure in Structure::ALL {
+                let mut config = GeneratorConfig::new(structure, 150, 4, 1.8);
+                config.layout = layout;
+                let instance = generate(&config, 3, 1).unwrap();
+                assert_eq!(instance.num_tasks(), 150);
+                for task in instance.tasks() {
+                    let r = task.pos.distance(CENTRE);
+                    let inside = match layout {
+                        Layout::Disk => r <= config.task_radius + 1e-12,
+                        Layout::Square => (0.0..=1.0).contains(&task.pos.x) && (0.0..=1.0).contains(&task.pos.y),
+                        Layout::Clusters => (0.0..=1.0).contains(&task.pos.x) && (0.0..=1.0).contains(&task.pos.y),
+                        Layout::Ring => (RING_RADII.0 - 1e-12..=RING_RADII.1 + 1e-12).contains(&r),
+                    };
+                    assert!(inside, "{layout:?}: a task at {}", task.pos);
+                }
+                let stats = DependencyStats::of(&instance);
+                assert!(stats.involved_fraction > 0.2, "{layout:?} {structure:?}: {stats:?}");
+            }
+        }
+        // Of a 10 × 10 grid over the square, 200 uniform tasks fill most cells, and four
+        // clusters of radius 0.1 (each within 3 × 3 cells) at most 36.
+        let cells = |layout: Layout| {
+            let mut config = GeneratorConfig::new(Structure::Mixed, 200, 4, 1.8);
+            config.layout = layout;
+            let instance = generate(&config, 9, 0).unwrap();
+            let mut cells: Vec<(usize, usize)> = instance
+                .tasks()
+                .iter()
+                .map(|t| (((t.pos.x * 10.0) as usize).min(9), ((t.pos.y * 10.0) as usize).min(9)))
+                .collect();
+            cells.sort_unstable();
+            cells.dedup();
+            cells.len()
+        };
+        assert!(cells(Layout::Clusters) <= 36, "{}", cells(Layout::Clusters));
+        assert!(cells(Layout::Square) >= 70, "{}", cells(Layout::Square));
+        for (base, check) in [
+            (BasePlacement::Centre, Box::new(|p: DVec2| p == CENTRE) as Box<dyn Fn(DVec2) -> bool>),
+            (BasePlacement::Anywhere, Box::new(|p: DVec2| (0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y))),
+        ] {
+            let mut config = GeneratorConfig::new(Structure::Mixed, 50, 3, 1.8);
+            config.base = base;
+            let bases: Vec<DVec2> = (0..20).map(|i| generate(&config, 4, i).unwrap().base()).collect();
+            assert!(bases.iter().all(|&p| check(p)), "{base:?}: {bases:?}");
+            assert!(generate(&config, 4, 0).unwrap().name().ends_with(&format!("-base-{}-4-0", base.name())));
+        }
+        let mut anywhere = GeneratorConfig::new(Structure::Mixed, 50, 3, 1.8);
+        anywhere.base = BasePlacement::Anywhere;
+        let inside = (0..50).filter(|&i| generate(&anywhere, 4, i).unwrap().base().distance(CENTRE) < 0.4).count();
+        assert!(inside > 10, "a base anywhere lands among the tasks now and then: {inside} of 50");
+    }
+
+    /// The paper's layout draws exactly as before the other layouts existed: the same
+    /// instance for the same seed (crate/tests/properties.rs pins one).
+    #[test]
+    fn the_default_layout_is_the_papers() {
+        let config = GeneratorConfig::new(Structure::Mixed, 20, 2, 1.8);
+        assert_eq!((config.layout, config.base), (Layout::Disk, BasePlacement::Annulus));
+        assert_eq!(config.variation_label(), "");
     }
 }

@@ -42,7 +42,7 @@ pub(crate) fn parse_name<T: Copy>(
     })
 }
 
-pub use generator::{generate, GeneratorConfig, Preset, Structure, PRESETS};
+pub use generator::{generate, BasePlacement, GeneratorConfig, Layout, Preset, Structure, PRESETS};
 pub use instance::{Instance, InstanceError, Task, Uav, BASE};
 pub use json::JsonError;
 pub use mdp::{replay, Env, EnvOptions, JointAction, Mask, MdpError};

@@ -77,13 +77,14 @@ struct ServeArgs {
 
 #[derive(Args)]
 struct BenchArgs {
-    /// One of the paper's experiments: scale (Table I), structures (Table II) or
-    /// observability (Table III), with its families and methods; `--family` replaces its
-    /// families, `--solver` adds methods.
+    /// A suite of families and methods: one of the paper's experiments, scale (Table I),
+    /// structures (Table II) or observability (Table III), or robustness (ours: families
+    /// unlike the training mix); `--family` replaces its families, `--solver` adds methods.
     #[arg(long)]
     suite: Option<String>,
     /// An instance family: a preset (T100U4, T120U4-long-chain, ...) or
-    /// T<m>U<n>[-<structure>][@<range>]. Repeat for several.
+    /// T<m>U<n>[-<structure>][@<range>], then any of +layout=disk|square|clusters|ring,
+    /// +base=annulus|anywhere|centre, +deps=P (0 to 1) and +depth=H. Repeat for several.
     #[arg(long = "family", required_unless_present = "suite")]
     families: Vec<String>,
     /// A method: [LABEL=]greedy | random | search | exact | model:FILE; a model may take

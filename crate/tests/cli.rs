@@ -200,7 +200,7 @@ fn bench_prints_the_papers_table_layout() {
 /// family in place of its own, with every method it names.
 #[test]
 fn every_suite_runs_at_a_tiny_count() {
-    for (suite, methods) in [("scale", 7), ("structures", 10), ("observability", 5)] {
+    for (suite, methods) in [("scale", 7), ("structures", 10), ("observability", 5), ("robustness", 7)] {
         let out =
             c2t(&["bench", "--suite", suite, "--family", "T10U2", "--count", "1", "--time-limit", "0.05", "--json"]);
         assert!(out.status.success(), "{suite}: {}", stderr(&out));
