@@ -31,7 +31,9 @@ find_libclang() {
   for dir in "${dirs[@]}"; do
     for file in "$dir"/libclang.so "$dir"/libclang.so.* "$dir"/libclang-[0-9]*.so "$dir"/libclang-[0-9]*.so.*; do
       [ -e "$file" ] || continue
-      if nm -D --defined-only "$file" 2>/dev/null | grep -qw clang_createIndex; then
+      # Not grep -q: it would stop reading early, and under pipefail nm's SIGPIPE would
+      # fail the test.
+      if nm -D --defined-only "$file" 2>/dev/null | grep -w clang_createIndex >/dev/null; then
         echo "$file"
         return 0
       fi
@@ -78,8 +80,10 @@ check() {
   local name="$1" fix="$2"
   shift 2
   local out
-  if out="$("$@" 2>&1 | head -n 1)" && [ -n "$out" ]; then
-    printf '  %-16s %s\n' "$name" "$out"
+  # The whole output, then its first line: a pipe into head could cut the tool off.
+  # Standard error is left out (Debian's chromium wrapper prints a warning there).
+  if out="$("$@" 2>/dev/null)" && [ -n "$out" ]; then
+    printf '  %-16s %s\n' "$name" "${out%%$'\n'*}"
   else
     printf '  %-16s FAILED: %s\n' "$name" "$fix" >&2
     failed=1
