@@ -105,14 +105,17 @@ impl Rng {
 mod tests {
     use super::*;
 
+    /// SplitMix64 gives the published reference stream for seed 0, and xoshiro256** the
+    /// stream a separate implementation of the two algorithms gives for seed 126. These
+    /// values pin the algorithm: if they change, every generated instance changes.
     #[test]
     fn the_stream_is_fixed_by_the_seed() {
-        // These values pin the algorithm: if they change, every generated instance changes.
+        let mut x = 0;
+        let reference: Vec<u64> = (0..3).map(|_| split_mix(&mut x)).collect();
+        assert_eq!(reference, [0xe220_a839_7b1d_cdaf, 0x6e78_9e6a_a1b9_65f4, 0x06c4_5d18_8009_454f]);
         let mut rng = Rng::seed_from(126);
         let first: Vec<u64> = (0..3).map(|_| rng.next_u64()).collect();
-        let mut again = Rng::seed_from(126);
-        let second: Vec<u64> = (0..3).map(|_| again.next_u64()).collect();
-        assert_eq!(first, second);
+        assert_eq!(first, [0xae15_cd8e_edbe_52b8, 0x4b81_8154_60de_04aa, 0x8ff7_b8f0_e884_d0c3]);
         assert_ne!(Rng::seed_from(127).next_u64(), first[0]);
     }
 
