@@ -335,7 +335,35 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let loss = decoded.log_probs.sum().neg();
     let grads = loss.backward();
     let params = burn::optim::GradientsParams::from_grads(grads, &network);
-    assert!(!params.is_empty(), "some parameter must receive a gradient");
+
+    /// Every float parameter by its path, and whether a non-zero gradient reached it.
+    struct Reached<'a> {
+        grads: &'a burn::optim::GradientsParams,
+        path: Vec<String>,
+        total: usize,
+        unreached: Vec<String>,
+    }
+    impl ModuleVisitor for Reached<'_> {
+        fn enter_module(&mut self, name: &str, _: &str) {
+            self.path.push(name.to_string());
+        }
+        fn exit_module(&mut self, _: &str, _: &str) {
+            self.path.pop();
+        }
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            self.total += 1;
+            let reached = self.grads.get::<D>(param.id).is_some_and(|g| {
+                g.into_data().try_to_vec::<f32>().unwrap().iter().any(|&x| x != 0.0)
+            });
+            if !reached {
+                self.unreached.push(self.path.join("."));
+            }
+        }
+    }
+    let mut reached = Reached { grads: &params, path: Vec::new(), total: 0, unreached: Vec::new() };
+    network.visit(&mut reached);
+    assert!(reached.total > 10, "the network has {} float parameters", reached.total);
+    assert!(reached.unreached.is_empty(), "no gradient reached {:?} of {} parameters", reached.unreached, reached.total);
 }
 
 /// Imitation scores a teacher's plan by replaying its picks through the same decoder: for
