@@ -352,9 +352,10 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
         }
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
             self.total += 1;
-            let reached = self.grads.get::<D>(param.id).is_some_and(|g| {
-                g.into_data().try_to_vec::<f32>().unwrap().iter().any(|&x| x != 0.0)
-            });
+            let reached = self
+                .grads
+                .get::<D>(param.id)
+                .is_some_and(|g| g.into_data().try_to_vec::<f32>().unwrap().iter().any(|&x| x != 0.0));
             if !reached {
                 self.unreached.push(self.path.join("."));
             }
@@ -363,7 +364,12 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let mut reached = Reached { grads: &params, path: Vec::new(), total: 0, unreached: Vec::new() };
     network.visit(&mut reached);
     assert!(reached.total > 10, "the network has {} float parameters", reached.total);
-    assert!(reached.unreached.is_empty(), "no gradient reached {:?} of {} parameters", reached.unreached, reached.total);
+    assert!(
+        reached.unreached.is_empty(),
+        "no gradient reached {:?} of {} parameters",
+        reached.unreached,
+        reached.total
+    );
 }
 
 /// Imitation scores a teacher's plan by replaying its picks through the same decoder: for
@@ -776,4 +782,66 @@ fn decoding_on_the_device_matches_decoding_with_the_core() {
         let difference = max_difference(core.log_probs, on_device.log_probs);
         assert!(difference < 1e-3, "log-probabilities differ by {difference}");
     }
+}
+
+/// Each ablation removes its component: without CGA the encoder has no channel weights,
+/// mix or messages; without PHA no UAV attends over its history; without the causal
+/// extension only the 1-hop channels remain; AM-joint has neither CGA nor PHA; the full
+/// network has all three.
+#[test]
+fn each_ablation_removes_its_component() {
+    let instance = &instances(1, 12, 2)[0];
+    for (variant, cga, pha, channels) in [
+        (Variant::C2tJa, true, true, 6),
+        (Variant::NoCga, false, true, 0),
+        (Variant::NoPha, true, false, 6),
+        (Variant::NoCe, true, true, 2),
+        (Variant::AmJoint, false, false, 0),
+    ] {
+        let (config, network) = small(variant);
+        let decoded =
+            decode(&network, &config, &[instance], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+        let inspection = decoded.inspection.unwrap();
+        for layer in &inspection.layers {
+            assert_eq!(layer.channel_weights.len(), channels, "{variant:?}: channel weights");
+            assert_eq!(!layer.mix.is_empty(), cga, "{variant:?}: the MHA/CGA mix");
+            assert_eq!(layer.message_norms.len(), channels, "{variant:?}: channel messages");
+        }
+        let attends = inspection.rounds.iter().any(|r| r.history_attention.iter().any(|h| !h.is_empty()));
+        assert_eq!(attends, pha, "{variant:?}: history attention");
+    }
+}
+
+/// Under partial observability the network never sees a task the team has not perceived:
+/// moving a hidden task leaves the first decision's probabilities exactly as they were,
+/// while moving a known task changes them (so the comparison can see a change).
+#[test]
+fn hidden_tasks_never_reach_the_network() {
+    let (config, network) = small(Variant::C2tJa);
+    let options = EnvOptions::with_perception_radius(0.35).unwrap();
+    let instance = &instances(1, 40, 2)[0];
+    let env = c2t::Env::new(instance, options);
+    let known: Vec<usize> = (1..instance.num_nodes()).filter(|&j| env.is_known(j)).collect();
+    let hidden: Vec<usize> = (1..instance.num_nodes()).filter(|&j| !env.is_known(j)).collect();
+    assert!(!known.is_empty() && !hidden.is_empty(), "known {known:?}, hidden {hidden:?}");
+    // Moves a task towards the far corner from the base, which keeps a hidden task hidden.
+    let moved = |task: usize, by: f64| {
+        let mut tasks = instance.tasks().to_vec();
+        let away = (tasks[task - 1].pos - instance.base()).normalize_or_zero();
+        tasks[task - 1].pos = (tasks[task - 1].pos + away * by).clamp(DVec2::ZERO, DVec2::ONE);
+        Instance::new("moved", instance.base(), tasks, instance.dependencies().to_vec(), instance.uavs().to_vec())
+            .unwrap()
+    };
+    let first_decision = |instance: &Instance| {
+        let decoded = decode(&network, &config, &[instance], options, Selection::Greedy, true, &device()).unwrap();
+        decoded.inspection.unwrap().rounds[0].picks[0].probabilities.clone()
+    };
+    let before = first_decision(instance);
+    for &task in &hidden {
+        let other = moved(task, 0.05);
+        assert!(!c2t::Env::new(&other, options).is_known(task), "moving task {task} revealed it");
+        assert_eq!(first_decision(&other), before, "moving hidden task {task} changed the first decision");
+    }
+    let nearest = known[0];
+    assert_ne!(first_decision(&moved(nearest, 0.02)), before, "moving known task {nearest} changed nothing");
 }

@@ -24,11 +24,11 @@ const BASE_FLAGS = ['--no-sandbox', '--disable-quic', '--no-first-run', '--disab
 let server, url, scratch;
 const browsers = [];
 
-async function launch(extraArgs, env = {}) {
+async function launch(extraArgs, env = {}, viewport = { width: 1600, height: 1100 }) {
   const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: [...BASE_FLAGS, ...extraArgs], env: { ...process.env, ...env } });
   browsers.push(browser);
   // A context of its own: a fresh profile, so that no earlier run's storage leaks in.
-  const context = await browser.newContext({ viewport: { width: 1600, height: 1100 } });
+  const context = await browser.newContext({ viewport });
   const page = await context.newPage();
   const errors = [];
   page.on('pageerror', (error) => errors.push(error));
@@ -74,6 +74,36 @@ async function planWith(page, solver, backend = 'cpu') {
   await page.waitForFunction((n) => document.querySelectorAll('#results tbody tr[data-plan]').length > n, before, { timeout: 120000 });
   return page.textContent('#result-summary');
 }
+
+// A projector, a laptop and a phone: the map comes first. On the two wide screens the whole
+// map, the player and the round label are in view without scrolling; on the phone the map
+// is the first thing on the page and fits its width.
+test('the map and its player are in view first at 1280x720, 1024x768 and 390x844', async () => {
+  for (const [width, height] of [[1280, 720], [1024, 768], [390, 844]]) {
+    const page = await launch(['--disable-gpu'], {}, { width, height });
+    await open(page);
+    const box = async (selector) => page.locator(selector).boundingBox();
+    const inside = (b) => b && b.x >= 0 && b.y >= 0 && b.x + b.width <= width + 0.5 && b.y + b.height <= height + 0.5;
+    const map = await box('#map');
+    assert.ok(inside(map), `${width}x${height}: the map lies at ${JSON.stringify(map)}`);
+    assert.ok(map.width >= Math.min(width, height) * 0.6, `${width}x${height}: the map is only ${map.width} px wide`);
+    if (width > height) {
+      for (const selector of ['.player', '#round-label']) {
+        const b = await box(selector);
+        assert.ok(inside(b), `${width}x${height}: ${selector} lies at ${JSON.stringify(b)}`);
+      }
+    } else {
+      for (const selector of ['#instance-panel', '#plan-panel']) {
+        const b = await box(selector);
+        assert.ok(b.y >= map.y + map.height, `${width}x${height}: ${selector} comes before the map`);
+      }
+    }
+    await page.screenshot({ path: join(artifacts, `layout-${width}x${height}.png`) });
+    assert.deepEqual(page.errors, []);
+    await page.context().browser().close();
+    browsers.splice(browsers.indexOf(page.context().browser()), 1);
+  }
+});
 
 test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s', async () => {
   const page = await launch(['--disable-gpu']);
