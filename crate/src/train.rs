@@ -26,7 +26,7 @@ use burn::prelude::*;
 use burn::tensor::Bytes;
 use serde::{Deserialize, Serialize};
 
-use crate::generator::{generate, GeneratorConfig, Structure};
+use crate::generator::{generate, BasePlacement, GeneratorConfig, Layout, Structure};
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::average::move_average;
@@ -40,22 +40,197 @@ use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
 use crate::stats::student_t_cdf;
 
-/// One kind of training instance in the data mix.
+/// One kind of training instance in the data mix. Each field is one value, or (where it
+/// says so) a range `[low, high]` or a list drawn from anew for every batch, so that one
+/// spec can cover a wide distribution of sizes, teams and layouts; every instance of a
+/// batch shares the batch's draw.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DataSpec {
-    /// mixed, long-chain, convergent or divergent.
-    pub structure: String,
-    pub tasks: usize,
-    pub uavs: usize,
-    pub range: f64,
+    /// mixed, long-chain, convergent or divergent, or a list of them.
+    pub structure: OneOf<String>,
+    /// Tasks, or `[low, high]` (inclusive).
+    pub tasks: Span<usize>,
+    /// UAVs, or `[low, high]` (inclusive).
+    pub uavs: Span<usize>,
+    /// Every UAV's range, or `[low, high]`.
+    pub range: Span<f64>,
+    /// Where the tasks lie (disk, square, clusters, ring), or a list. Default disk.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub layout: Option<OneOf<String>>,
+    /// Where the base lies (annulus, anywhere, centre), or a list. Default annulus.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub base: Option<OneOf<String>>,
+    /// The probability that a task anchors a dependency pattern (0 to 1), or `[low,
+    /// high]`. Default the paper's 0.6.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub deps: Option<Span<f64>>,
+    /// The longest dependency chains, in hops, or `[low, high]`. Default the paper's 3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub depth: Option<Span<usize>>,
     /// Relative share of the batches. Default 1.
     #[serde(default = "one")]
     pub weight: f64,
 }
 
+/// One value, or an inclusive range `[low, high]` drawn from uniformly.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Span<T> {
+    One(T),
+    Range([T; 2]),
+}
+
+impl<T: Copy + PartialOrd> Span<T> {
+    /// The lowest and highest values.
+    fn bounds(&self) -> (T, T) {
+        match *self {
+            Span::One(v) => (v, v),
+            Span::Range([a, b]) => (a, b),
+        }
+    }
+}
+
+/// One value, or a list drawn from uniformly.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum OneOf<T> {
+    One(T),
+    Any(Vec<T>),
+}
+
+impl<T: Clone> OneOf<T> {
+    fn values(&self) -> Vec<T> {
+        match self {
+            OneOf::One(v) => vec![v.clone()],
+            OneOf::Any(vs) => vs.clone(),
+        }
+    }
+}
+
 fn one() -> f64 {
     1.0
+}
+
+/// A [`DataSpec`] with its names parsed and its ranges checked: what a batch draws from.
+#[derive(Debug, Clone, PartialEq)]
+pub struct DataSampler {
+    structures: Vec<Structure>,
+    tasks: (usize, usize),
+    uavs: (usize, usize),
+    range: (f64, f64),
+    layouts: Vec<Layout>,
+    bases: Vec<BasePlacement>,
+    deps: (f64, f64),
+    depth: (usize, usize),
+    /// Relative share of the batches.
+    pub weight: f64,
+}
+
+impl DataSampler {
+    fn new(spec: &DataSpec) -> Result<Self, String> {
+        let names = |values: Vec<String>, what: &str| {
+            if values.is_empty() {
+                Err(format!("{what}: the list is empty"))
+            } else {
+                Ok(values)
+            }
+        };
+        let ordered = |(a, b): (f64, f64), what: &str| {
+            if a.is_finite() && b.is_finite() && a <= b {
+                Ok((a, b))
+            } else {
+                Err(format!("{what}: [{a}, {b}] is not a range from low to high"))
+            }
+        };
+        let counted = |(a, b): (usize, usize), what: &str| {
+            if a <= b {
+                Ok((a, b))
+            } else {
+                Err(format!("{what}: [{a}, {b}] is not a range from low to high"))
+            }
+        };
+        let structures = names(spec.structure.values(), "structure")?
+            .iter()
+            .map(|s| Structure::parse(s).map_err(|e| e.to_string()))
+            .collect::<Result<_, _>>()?;
+        let layouts = match &spec.layout {
+            Some(l) => names(l.values(), "layout")?
+                .iter()
+                .map(|l| Layout::parse(l).map_err(|e| e.to_string()))
+                .collect::<Result<_, _>>()?,
+            None => vec![Layout::Disk],
+        };
+        let bases = match &spec.base {
+            Some(b) => names(b.values(), "base")?
+                .iter()
+                .map(|b| BasePlacement::parse(b).map_err(|e| e.to_string()))
+                .collect::<Result<_, _>>()?,
+            None => vec![BasePlacement::Annulus],
+        };
+        let paper = GeneratorConfig::new(Structure::Mixed, 1, 1, 1.0);
+        let deps =
+            ordered(spec.deps.map_or((paper.anchor_probability, paper.anchor_probability), |d| d.bounds()), "deps")?;
+        if !(0.0..=1.0).contains(&deps.0) || !(0.0..=1.0).contains(&deps.1) {
+            return Err("deps must lie from 0 to 1".into());
+        }
+        let depth = counted(spec.depth.map_or((paper.rings - 1, paper.rings - 1), |d| d.bounds()), "depth")?;
+        if depth.0 == 0 {
+            return Err("depth must be at least 1 hop".into());
+        }
+        Ok(Self {
+            structures,
+            tasks: counted(spec.tasks.bounds(), "tasks")?,
+            uavs: counted(spec.uavs.bounds(), "uavs")?,
+            range: ordered(spec.range.bounds(), "range")?,
+            layouts,
+            bases,
+            deps,
+            depth,
+            weight: spec.weight,
+        })
+    }
+
+    /// A generator configuration drawn from the spec. A field with one value draws
+    /// nothing, so a spec of single values takes no draws at all.
+    fn draw(&self, rng: &mut crate::rng::Rng) -> GeneratorConfig {
+        let pick = |rng: &mut crate::rng::Rng, n: usize| if n > 1 { rng.below(n) } else { 0 };
+        let between = |rng: &mut crate::rng::Rng, (a, b): (usize, usize)| if a < b { rng.between(a, b) } else { a };
+        let uniform = |rng: &mut crate::rng::Rng, (a, b): (f64, f64)| if a < b { rng.uniform(a, b) } else { a };
+        let structure = self.structures[pick(rng, self.structures.len())];
+        let tasks = between(rng, self.tasks);
+        let uavs = between(rng, self.uavs);
+        let range = uniform(rng, self.range);
+        let mut config = GeneratorConfig::new(structure, tasks, uavs, range);
+        config.layout = self.layouts[pick(rng, self.layouts.len())];
+        config.base = self.bases[pick(rng, self.bases.len())];
+        config.anchor_probability = uniform(rng, self.deps);
+        config.rings = between(rng, self.depth) + 1;
+        config
+    }
+
+    /// The configurations at the corners of the spec (every combination of each field's
+    /// extremes and values), which must all generate for the spec to be accepted.
+    fn corners(&self) -> Vec<GeneratorConfig> {
+        let mut corners = Vec::new();
+        for &structure in &self.structures {
+            for tasks in [self.tasks.0, self.tasks.1] {
+                for uavs in [self.uavs.0, self.uavs.1] {
+                    for &layout in &self.layouts {
+                        for &base in &self.bases {
+                            let mut config = GeneratorConfig::new(structure, tasks, uavs, self.range.0);
+                            config.layout = layout;
+                            config.base = base;
+                            config.anchor_probability = self.deps.1;
+                            config.rings = self.depth.1 + 1;
+                            corners.push(config);
+                        }
+                    }
+                }
+            }
+        }
+        corners
+    }
 }
 
 /// A training configuration, read from TOML. The defaults are the paper's budget.
@@ -229,7 +404,17 @@ fn default_p() -> f64 {
     0.05
 }
 fn default_data() -> Vec<DataSpec> {
-    vec![DataSpec { structure: "mixed".into(), tasks: 100, uavs: 4, range: 1.8, weight: 1.0 }]
+    vec![DataSpec {
+        structure: OneOf::One("mixed".into()),
+        tasks: Span::One(100),
+        uavs: Span::One(4),
+        range: Span::One(1.8),
+        layout: None,
+        base: None,
+        deps: None,
+        depth: None,
+        weight: 1.0,
+    }]
 }
 
 /// Why training could not start or go on.
@@ -254,8 +439,10 @@ impl TrainConfig {
         config.policy_config()?;
         // Each data spec must be something the generator accepts; checked once here rather
         // than on every batch.
-        for (i, (generator, _)) in config.generators()?.iter().enumerate() {
-            generate(generator, 0, 0).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+        for (i, sampler) in config.generators()?.iter().enumerate() {
+            for corner in sampler.corners() {
+                generate(&corner, 0, 0).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+            }
         }
         let positive = [
             ("epochs", config.epochs),
@@ -356,7 +543,7 @@ impl TrainConfig {
         Ok(config)
     }
 
-    fn generators(&self) -> Result<Vec<(GeneratorConfig, f64)>, TrainError> {
+    fn generators(&self) -> Result<Vec<DataSampler>, TrainError> {
         if self.data.is_empty() {
             return Err(TrainError::Config("data: at least one [[data]] entry is needed".into()));
         }
@@ -364,12 +551,10 @@ impl TrainConfig {
             .iter()
             .enumerate()
             .map(|(i, spec)| {
-                let structure =
-                    Structure::parse(&spec.structure).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
                 if !(spec.weight.is_finite() && spec.weight > 0.0) {
                     return Err(TrainError::Config(format!("data[{i}].weight must be positive")));
                 }
-                Ok((GeneratorConfig::new(structure, spec.tasks, spec.uavs, spec.range), spec.weight))
+                DataSampler::new(spec).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))
             })
             .collect()
     }
@@ -475,8 +660,11 @@ pub fn validation_set(config: &TrainConfig) -> Result<Vec<Instance>, TrainError>
     let seed = derive_seed(config.seed, u64::MAX);
     (0..config.validation_instances)
         .map(|i| {
-            let (generator, _) = &generators[i % generators.len()];
-            generate(generator, seed, i as u64).map_err(|e| TrainError::Config(e.to_string()))
+            // Each instance draws its own configuration from its spec (a spec of single
+            // values draws nothing).
+            let mut draw = crate::rng::Rng::seed_from(derive_seed(seed, !(i as u64)));
+            let generator = generators[i % generators.len()].draw(&mut draw);
+            generate(&generator, seed, i as u64).map_err(|e| TrainError::Config(e.to_string()))
         })
         .collect()
 }
@@ -484,21 +672,23 @@ pub fn validation_set(config: &TrainConfig) -> Result<Vec<Instance>, TrainError>
 /// The instances of batch `batch` of epoch `epoch`.
 pub fn training_batch(config: &TrainConfig, epoch: usize, batch: usize) -> Result<Vec<Instance>, TrainError> {
     let generators = config.generators()?;
-    let total: f64 = generators.iter().map(|(_, w)| w).sum();
+    let total: f64 = generators.iter().map(|g| g.weight).sum();
     let stream = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64);
     let mut draw = crate::rng::Rng::seed_from(stream);
     let mut target = draw.next_f64() * total;
-    let mut chosen = &generators[0].0;
-    for (generator, weight) in &generators {
-        chosen = generator;
-        if target < *weight {
+    let mut chosen = &generators[0];
+    for sampler in &generators {
+        chosen = sampler;
+        if target < sampler.weight {
             break;
         }
-        target -= weight;
+        target -= sampler.weight;
     }
+    // The batch's own configuration, drawn after the spec (no draw for single values).
+    let chosen = chosen.draw(&mut draw);
     let start = batch * config.batch_size;
     let size = config.batch_size.min(config.instances_per_epoch.saturating_sub(start));
-    (0..size).map(|i| generate(chosen, stream, i as u64).map_err(|e| TrainError::Config(e.to_string()))).collect()
+    (0..size).map(|i| generate(&chosen, stream, i as u64).map_err(|e| TrainError::Config(e.to_string()))).collect()
 }
 
 /// The batches BatchNorm is calibrated on
@@ -1328,6 +1518,62 @@ range = 1.2
                 (after - before) * sign > 0.0,
                 "advantage {sign}: the episode's log-probability went from {before} to {after}"
             );
+        }
+    }
+
+    /// A spec of single values draws exactly the instances it always drew (no draws are
+    /// spent on its fields); a spec of ranges and lists gives each batch its own size,
+    /// team, layout and base, shared by the batch's instances and within the ranges; bad
+    /// ranges and lists are refused with the entry named.
+    #[test]
+    fn data_specs_draw_a_configuration_per_batch() {
+        let fixed = TrainConfig::from_toml(CONFIG).unwrap();
+        let batch = training_batch(&fixed, 2, 1).unwrap();
+        let stream = derive_seed(fixed.seed, 2 << 32 | 1);
+        let expected: Vec<Instance> = (0..batch.len() as u64)
+            .map(|i| generate(&GeneratorConfig::new(Structure::Mixed, 10, 2, 1.8), stream, i).unwrap())
+            .collect();
+        assert_eq!(batch, expected);
+
+        let wide = CONFIG.replace(
+            "structure = \"mixed\"\ntasks = 10\nuavs = 2\nrange = 1.8",
+            "structure = [\"mixed\", \"long-chain\"]\ntasks = [8, 30]\nuavs = [1, 4]\nrange = [1.0, 2.5]\nlayout = [\"disk\", \"square\", \"clusters\", \"ring\"]\nbase = [\"annulus\", \"anywhere\"]\ndeps = [0.0, 1.0]\ndepth = [2, 6]",
+        );
+        let config = TrainConfig::from_toml(&wide).unwrap();
+        assert_eq!(TrainConfig::from_toml(&config.to_toml()).unwrap(), config, "a wide spec round-trips through TOML");
+        let mut sizes = Vec::new();
+        let mut names = Vec::new();
+        for b in 0..24 {
+            let batch = training_batch(&config, 1, b).unwrap();
+            let (tasks, uavs) = (batch[0].num_tasks(), batch[0].num_uavs());
+            assert!(batch.iter().all(|i| i.num_tasks() == tasks && i.num_uavs() == uavs), "batch {b} mixes sizes");
+            assert!((8..=30).contains(&tasks) && (1..=4).contains(&uavs), "batch {b}: T{tasks}U{uavs}");
+            let range = batch[0].uavs()[0].range;
+            assert!((1.0..=2.5).contains(&range), "batch {b}: range {range}");
+            sizes.push((tasks, uavs));
+            names.push(batch[0].name().to_string());
+        }
+        sizes.sort_unstable();
+        sizes.dedup();
+        assert!(sizes.len() > 10, "24 batches drew only {sizes:?}");
+        for word in ["-square", "-clusters", "-ring", "-base-anywhere", "long-chain"] {
+            assert!(names.iter().any(|n| n.contains(word)), "no batch drew {word}: {names:?}");
+        }
+        let validation = validation_set(&config).unwrap();
+        let mut validation_sizes: Vec<usize> = validation.iter().map(|i| i.num_tasks()).collect();
+        validation_sizes.dedup();
+        assert!(validation_sizes.len() > 1, "the validation set draws its instances from the spec too");
+
+        for (bad, says) in [
+            ("tasks = [30, 8]", "data[0]: tasks: [30, 8] is not a range"),
+            ("layout = []", "data[0]: layout: the list is empty"),
+            ("deps = 1.5", "data[0]: deps must lie from 0 to 1"),
+            ("depth = 0", "data[0]: depth must be at least 1"),
+            ("base = \"moon\"", "unknown base placement"),
+        ] {
+            let text = CONFIG.replace("range = 1.8", &format!("range = 1.8\n{bad}"));
+            let err = TrainConfig::from_toml(&text).unwrap_err().to_string();
+            assert!(err.contains(says), "{bad}: {err}");
         }
     }
 
