@@ -166,6 +166,69 @@ function setupToHash(setup) {
   return `#${params}`;
 }
 
+// A link that carries the work on the screen: `#w=` and the base64url of the raw-deflated
+// JSON {instance, plan?, label?, round?}, the instance and plan in their file formats. Links
+// longer than LINK_LIMIT are refused with a message: browsers, servers and chat programs
+// cut longer URLs.
+const LINK_LIMIT = 60000;
+
+async function deflated(text) {
+  const stream = new Blob([text]).stream().pipeThrough(new CompressionStream('deflate-raw'));
+  const bytes = new Uint8Array(await new Response(stream).arrayBuffer());
+  let binary = '';
+  for (let i = 0; i < bytes.length; i += 0x8000) binary += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
+  return btoa(binary).replace(/\+/g, '-').replace(/\//g, '_').replace(/=+$/, '');
+}
+
+async function inflated(code) {
+  let binary;
+  try {
+    binary = atob(code.replace(/-/g, '+').replace(/_/g, '/'));
+  } catch {
+    throw new Error('The link is damaged: its data is not base64url.');
+  }
+  const bytes = Uint8Array.from(binary, (c) => c.charCodeAt(0));
+  try {
+    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream('deflate-raw'));
+    return await new Response(stream).text();
+  } catch {
+    throw new Error('The link is damaged: its data does not decompress (was it cut short?).');
+  }
+}
+
+// The link for what is on the screen: the instance, and the plan shown with its round.
+async function workLink() {
+  const payload = { instance: core.instanceJson(work.instance) };
+  const entry = shownPlan();
+  if (entry) {
+    payload.plan = core.planJson(entry.result.plan);
+    payload.label = entry.label;
+    payload.round = Math.floor(screen.t + 1e-9);
+  }
+  const url = new URL(location.href);
+  url.hash = `w=${await deflated(JSON.stringify(payload))}`;
+  return url.toString();
+}
+
+// The work a `#w=` link carries, checked by the core like an opened file.
+async function workFromLink(code) {
+  let payload;
+  try {
+    payload = JSON.parse(await inflated(code));
+  } catch (error) {
+    throw error instanceof SyntaxError ? new Error('The link is damaged: its data is not JSON.') : error;
+  }
+  if (typeof payload?.instance !== 'string') throw new Error('The link holds no instance.');
+  const instance = core.parseInstance(payload.instance);
+  const plans = [];
+  if (typeof payload.plan === 'string') {
+    const result = core.importPlan(instance, payload.plan);
+    result.planningMs = NaN;
+    plans.push({ label: `Shared: ${payload.label ?? 'plan'}`, solver: 'link', result });
+  }
+  return { work: { instance, plans, shown: plans.length - 1, compare: -1 }, round: Number(payload.round) || 0 };
+}
+
 function setupFromHash(hash) {
   const params = new URLSearchParams(hash.replace(/^#/, ''));
   if (!params.has('seed')) return null;
@@ -646,14 +709,26 @@ function wire() {
       say(`Could not generate: ${errorText(error)}`, 'error');
     }
   });
-  $('share').addEventListener('click', () => {
-    const url = new URL(location.href);
-    url.hash = setupToHash(setupFromForm());
+  $('share').addEventListener('click', async () => {
+    if (!work.instance) return;
+    let link;
+    try {
+      link = await workLink();
+    } catch (error) {
+      say(`Could not make a link: ${errorText(error)}`, 'error');
+      return;
+    }
     const field = $('share-url');
+    if (link.length > LINK_LIMIT) {
+      field.hidden = true;
+      say(`This instance is too large for a link (${link.length.toLocaleString('en')} characters after compression; a link holds up to ${LINK_LIMIT.toLocaleString('en')}). Save it as a file instead.`, 'warning');
+      return;
+    }
     field.hidden = false;
-    field.value = url.toString();
+    field.value = link;
     field.select();
-    navigator.clipboard?.writeText(url.toString()).then(() => say('Link copied: it regenerates this setup.'), () => say('Copy the link from the field below the buttons.'));
+    const what = shownPlan() ? `this instance and its plan at round ${Math.floor(screen.t + 1e-9)}` : 'this instance';
+    navigator.clipboard?.writeText(link).then(() => say(`Link copied: it opens ${what}.`), () => say(`The link below opens ${what}: copy it from the field.`));
   });
   $('edit-mode').addEventListener('change', () => {
     screen.drag = null;
@@ -783,9 +858,24 @@ function renderSolverOptions() {
   $('samples-label').hidden = $('decoding').value !== 'sample';
 }
 
-// Opens the generated setup a link names (`#preset=T50U3&seed=8`, or `#structure=...&
-// tasks=...&uavs=...&range=...&seed=...`). The work it replaces stays one undo away.
-function openLink(previous) {
+// Opens what a link carries: the work itself (`#w=...`, from Share), or a generated setup
+// (`#preset=T50U3&seed=8`, or `#structure=...&tasks=...&uavs=...&range=...&seed=...`). The
+// work it replaces stays one undo away; a damaged link changes nothing.
+async function openLink(previous) {
+  if (location.hash.startsWith('#w=')) {
+    try {
+      const shared = await workFromLink(location.hash.slice(3));
+      if (previous) history.record(previous);
+      work = shared.work;
+      screen.t = Math.max(0, Math.min(rounds(), shared.round));
+      const what = work.plans.length ? `${work.instance.name || 'an instance'} with its plan at round ${Math.floor(screen.t)}` : (work.instance.name || 'an instance');
+      say(previous ? `Opened the shared ${what}; your earlier work is one undo away (Ctrl+Z).` : `Opened the shared ${what}.`);
+      return true;
+    } catch (error) {
+      say(`${errorText(error)} Your work is unchanged.`, 'error');
+      return false;
+    }
+  }
   let setup = null;
   try {
     setup = location.hash ? setupFromHash(location.hash) : null;
@@ -794,6 +884,8 @@ function openLink(previous) {
   }
   if (!setup) return false;
   fillForm(setup);
+  screen.t = 0;
+  screen.playing = false;
   try {
     const instance = generateFrom(setup);
     if (previous) history.record(previous);
@@ -830,10 +922,10 @@ async function main() {
   renderSolverOptions();
 
   const stored = restore();
-  openLink(stored);
+  const linked = await openLink(stored);
   // A link pasted into this tab changes only the hash: open it the same way.
-  window.addEventListener('hashchange', () => {
-    if (openLink(work.instance ? work : null)) afterChange();
+  window.addEventListener('hashchange', async () => {
+    if (await openLink(work.instance ? work : null)) afterChange({ keepTime: true });
   });
   if (!work.instance && stored) {
     work = stored;
@@ -844,7 +936,7 @@ async function main() {
     work = { instance: generateFrom(DEFAULT_SETUP), plans: [], shown: -1, compare: -1 };
     say('Ready: generate or draw an instance, then plan it.');
   }
-  afterChange();
+  afterChange({ keepTime: linked });
   // Offline once served: the service worker keeps the last copy of every file.
   navigator.serviceWorker?.register('sw.js').catch((error) => console.warn(`no offline copy: ${errorText(error)}`));
   document.body.dataset.ready = 'true';
