@@ -225,6 +225,43 @@ test('draw by hand, refuse a cycle, open a bad file, and find the work after a r
   assert.deepEqual(page.errors, []);
 });
 
+// Share carries the work itself: a drawn instance and its plan at a round reach a fresh
+// browser through the link; a damaged link says so and changes nothing.
+test('Share gives a link that opens the drawn instance and its plan at the round shown', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  await page.click('#new-drawing');
+  const box = await page.locator('#map').boundingBox();
+  const at = (x, y) => [box.x + (24 + x * 712) * (box.width / 760), box.y + (736 - y * 712) * (box.height / 760)];
+  for (const [x, y] of [[0.3, 0.7], [0.7, 0.7], [0.5, 0.2], [0.2, 0.3]]) await page.mouse.click(...at(x, y));
+  await page.waitForFunction(() => document.getElementById('instance-summary').textContent.includes('4 tasks'));
+  await page.click('#edit-mode');
+  await planWith(page, 'greedy');
+  await page.click('#forward');
+  await page.waitForFunction(() => /^Round 1 of/.test(document.getElementById('round-label').textContent));
+  const summary = await page.textContent('#instance-summary');
+  const rounds = (await page.textContent('#round-label')).replace('Round 1 ', '');
+  await page.click('#share');
+  await page.waitForFunction(() => !document.getElementById('share-url').hidden);
+  const link = await page.inputValue('#share-url');
+  assert.match(link, /#w=[A-Za-z0-9_-]+$/);
+
+  const other = await launch(['--disable-gpu']);
+  await other.goto(link);
+  await other.waitForSelector('body[data-ready=true]', { timeout: 60000 });
+  assert.equal(await other.textContent('#instance-summary'), summary);
+  assert.equal(await other.textContent('#round-label'), `Round 1 ${rounds}`);
+  assert.match(await other.textContent('#results tbody'), /Shared: /);
+  assert.match(await other.textContent('#status'), /Opened the shared .* with its plan at round 1/);
+  await other.screenshot({ path: join(artifacts, 'planner-shared-link.png') });
+
+  await other.goto(link.replace(/#w=.*/, '#w=AAAAbroken'));
+  await other.waitForFunction(() => /The link is damaged/.test(document.getElementById('status').textContent));
+  assert.equal(await other.textContent('#instance-summary'), summary, 'a damaged link changes nothing');
+  assert.deepEqual(page.errors, []);
+  assert.deepEqual(other.errors, []);
+});
+
 test('the model plans on WebGPU, and the plan is the CPU\'s', async () => {
   const page = await launch(
     ['--enable-unsafe-webgpu', '--enable-features=Vulkan', '--use-vulkan=swiftshader', '--use-angle=vulkan'],
