@@ -393,4 +393,34 @@ mod tests {
             assert!((warm.objective - best).abs() < 1e-9);
         }
     }
+
+    /// A model over the arc limit is refused before HiGHS sees it, with the sizes named.
+    #[cfg(feature = "exact")]
+    #[test]
+    fn the_mip_refuses_models_over_its_arc_limit() {
+        let instance = tiny(3);
+        let err = solve_mip(&instance, &MipOptions { max_arcs: 10, ..Default::default() }, None).unwrap_err();
+        assert!(matches!(err, MipError::TooLarge { limit: 10, .. }), "{err:?}");
+        assert!(err.to_string().contains("too large for the exact solver"), "{err}");
+    }
+
+    /// Stopped by its time limit on an instance it cannot close in that time, the MIP says
+    /// so, returns a valid plan no worse than its warm start, and a bound no lower than it.
+    #[cfg(feature = "exact")]
+    #[test]
+    fn the_mip_stops_at_its_time_limit_with_a_valid_plan() {
+        let instance = generate(&GeneratorConfig::new(Structure::Mixed, 60, 4, 1.8), 5, 0).unwrap();
+        let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();
+        let started = std::time::Instant::now();
+        let result =
+            solve_mip(&instance, &MipOptions { time_limit: Some(0.5), ..Default::default() }, Some(&greedy.plan))
+                .unwrap();
+        assert!(started.elapsed().as_secs_f64() < 60.0, "a 0.5 s limit took {:?}", started.elapsed());
+        assert_eq!(result.status, MipStatus::TimeLimit);
+        let report = validate(&instance, &result.plan);
+        assert!(report.is_valid(), "{:?}", report.violations);
+        assert!(result.objective >= greedy.reward - 1e-9);
+        assert!((result.objective - report.metrics.reward).abs() < 1e-9);
+        assert!(result.bound >= result.objective - 1e-9 && result.gap >= 0.0);
+    }
 }
