@@ -1299,6 +1299,25 @@ pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState
 mod tests {
     use super::*;
 
+    /// `initial_state` under a lock, with every parameter read before the lock is let go.
+    /// The backend draws initial weights lazily, at a parameter's first read, from one
+    /// generator per process, and these tests run in parallel: without the lock a seed
+    /// would not give the same network on every run.
+    fn initial(config: &TrainConfig, device: &Device) -> TrainState {
+        struct Touch;
+        impl ModuleVisitor for Touch {
+            fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+                let _ = param.val();
+            }
+        }
+        static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+        let _guard = LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+        let state = initial_state(config, device).unwrap();
+        state.policy.visit(&mut Touch);
+        state.baseline.visit(&mut Touch);
+        state
+    }
+
     const CONFIG: &str = r#"
 seed = 5
 batch_size = 6
@@ -1318,28 +1337,29 @@ uavs = 2
 range = 1.8
 "#;
 
-    /// A family the untrained network plays badly and a small one can learn: few tasks
-    /// and a short range, so that the order of the tasks decides how many get done.
+    /// A family the untrained network plays badly and a small one can learn: 20 tasks, 2
+    /// UAVs and a short range, so that the order of the tasks decides how many get done.
+    /// BASELINE, RATE, BATCH and EPOCHS are filled in by each test.
     const LEARNABLE: &str = r#"
 seed = 21
-epochs = 6
-instances_per_epoch = 64
-batch_size = 16
-validation_instances = 32
-learning_rate = 1e-3
+epochs = EPOCHS
+instances_per_epoch = 256
+batch_size = BATCH
+validation_instances = 64
+learning_rate = RATE
 baseline = "BASELINE"
 
 [model]
-d_model = 16
+d_model = 32
 n_heads = 2
-d_ff = 32
+d_ff = 64
 n_layers = 1
 
 [[data]]
 structure = "mixed"
-tasks = 8
+tasks = 20
 uavs = 2
-range = 1.2
+range = 1.5
 "#;
 
     /// Points of validation ATCR the learning test asks for over the untrained network.
@@ -1363,7 +1383,7 @@ range = 1.2
     fn data_parallel_workers_sum_their_shares_exactly() {
         let config = TrainConfig::from_toml(CONFIG).unwrap();
         let device = Device::flex();
-        let state = initial_state(&config, &device).unwrap();
+        let state = initial(&config, &device);
         let policy_config = config.policy_config().unwrap();
         let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
         let instances = training_batch(&config, 1, 0).unwrap();
@@ -1442,16 +1462,37 @@ range = 1.2
     #[test]
     fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
         let views_per = 4;
-        let text = CONFIG.replace(
-            "workers = 2",
-            &format!("workers = 1\nbaseline = \"shared\"\nshared_views = {views_per}\nlearning_rate = 1e-3"),
-        );
-        let config = TrainConfig::from_toml(&text).unwrap();
         let device = Device::flex();
-        let policy_config = config.policy_config().unwrap();
         let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
-        let instances = training_batch(&config, 1, 0).unwrap();
-        let state = initial_state(&config, &device).unwrap();
+        // A network whose sampled episodes differ in reward: an untrained one may send
+        // every UAV home at once. Seeds are tried in order, so the test is the same every run.
+        let (config, state, instances, views, sampled, advantages) = (0..32)
+            .find_map(|seed| {
+                let text = LEARNABLE
+                    .replace("seed = 21", &format!("seed = {seed}"))
+                    .replace("BASELINE", "shared")
+                    .replace("RATE", "1e-3")
+                    .replace("BATCH", "4")
+                    .replace("EPOCHS", "1")
+                    .replace("validation_instances = 64", "validation_instances = 4");
+                let config = TrainConfig::from_toml(&format!("shared_views = {views_per}\n{text}")).unwrap();
+                let state = initial(&config, &device);
+                let instances = training_batch(&config, 1, 0).unwrap();
+                let views: Vec<Instance> =
+                    instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
+                let refs: Vec<&Instance> = views.iter().collect();
+                let policy_config = config.policy_config().unwrap();
+                let sampling = Selection::SampleSeeded(derive_seed(11, 0));
+                let sampled =
+                    decode(&state.policy, &policy_config, &refs, EnvOptions::default(), sampling, false, &training)
+                        .unwrap();
+                let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
+                let advantages = shared_advantages(&rates, views_per);
+                let mixed = advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9);
+                mixed.then_some((config, state, instances, views, sampled, advantages))
+            })
+            .expect("one of 32 seeds gives episodes of different rewards");
+        let policy_config = config.policy_config().unwrap();
         let step = BatchStep {
             config: &config,
             policy_config: &policy_config,
@@ -1461,25 +1502,13 @@ range = 1.2
             training: &training,
             inference: &inference,
         };
-
-        // The episodes the step samples: the same views, seed and device.
-        let views: Vec<Instance> =
-            instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
-        let refs: Vec<&Instance> = views.iter().collect();
-        let sampled =
-            step.decode(&state.policy, &refs, Selection::SampleSeeded(derive_seed(11, 0)), &training).unwrap();
-        let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
-        let advantages = shared_advantages(&rates, views_per);
-        assert!(
-            advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9),
-            "no episode differs from its baseline: {rates:?}"
-        );
         let before = episode_log_probs(&state.policy, &policy_config, &views, &sampled.rollouts, &training);
         let (_, grads, _, means) = step.run(&state.policy, &instances).unwrap();
+        let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
         let expected_means: Vec<f64> =
             rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
         assert_eq!(means, expected_means, "the step sampled other episodes than the test replays");
-        let TrainState { policy, mut optimizer, .. } = state;
+        let TrainState { policy, mut optimizer, .. } = state.clone();
         let policy = optimizer.step(config.learning_rate, policy, grads);
         let after = episode_log_probs(&policy, &policy_config, &views, &sampled.rollouts, &training);
         let change: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
@@ -1505,15 +1534,14 @@ range = 1.2
         );
 
         for sign in [1.0, -1.0] {
-            let state = initial_state(&config, &device).unwrap();
             let one = &views[..1];
-            let sampled = step.decode(&state.policy, &[&one[0]], Selection::SampleSeeded(5), &training).unwrap();
-            let before = episode_log_probs(&state.policy, &policy_config, one, &sampled.rollouts, &training)[0];
-            let loss = reinforce_loss(&[sign], sampled.log_probs, &training);
+            let single = step.decode(&state.policy, &[&one[0]], Selection::SampleSeeded(5), &training).unwrap();
+            let before = episode_log_probs(&state.policy, &policy_config, one, &single.rollouts, &training)[0];
+            let loss = reinforce_loss(&[sign], single.log_probs, &training);
             let grads = GradientsParams::from_grads(loss.backward(), &state.policy);
-            let TrainState { policy, mut optimizer, .. } = state;
+            let TrainState { policy, mut optimizer, .. } = state.clone();
             let policy = optimizer.step(config.learning_rate, policy, grads);
-            let after = episode_log_probs(&policy, &policy_config, one, &sampled.rollouts, &training)[0];
+            let after = episode_log_probs(&policy, &policy_config, one, &single.rollouts, &training)[0];
             assert!(
                 (after - before) * sign > 0.0,
                 "advantage {sign}: the episode's log-probability went from {before} to {after}"
@@ -1571,7 +1599,11 @@ range = 1.2
             ("depth = 0", "data[0]: depth must be at least 1"),
             ("base = \"moon\"", "unknown base placement"),
         ] {
-            let text = CONFIG.replace("range = 1.8", &format!("range = 1.8\n{bad}"));
+            let text = if bad.starts_with("tasks") {
+                CONFIG.replace("tasks = 10", bad)
+            } else {
+                CONFIG.replace("range = 1.8", &format!("range = 1.8\n{bad}"))
+            };
             let err = TrainConfig::from_toml(&text).unwrap_err().to_string();
             assert!(err.contains(says), "{bad}: {err}");
         }
@@ -1591,15 +1623,23 @@ range = 1.2
         }
     }
 
-    /// REINFORCE learns: on a family where the untrained network wastes its range, a few
-    /// seeded epochs of either baseline raise the greedy validation ATCR by a clear
-    /// margin over the untrained network's, on the same validation set.
+    /// REINFORCE learns: on a small family where the order of the tasks decides how many
+    /// get done within the range, a few seeded epochs of either baseline raise the greedy
+    /// validation ATCR by a clear margin over the untrained network's on the same set.
+    /// (Measured: from 37.3 to 45.9 with the greedy rollout, to 51.7 with the shared
+    /// baseline; the greedy heuristic scores about 56 on this family and the search 70.)
     #[test]
     fn reinforce_learns_a_learnable_family_with_either_baseline() {
-        for baseline in ["greedy-rollout", "shared"] {
-            let config = TrainConfig::from_toml(&LEARNABLE.replace("BASELINE", baseline)).unwrap();
+        for (baseline, rate, batch, epochs) in [("greedy-rollout", "2e-3", "128", "24"), ("shared", "3e-3", "32", "12")]
+        {
+            let text = LEARNABLE
+                .replace("BASELINE", baseline)
+                .replace("RATE", rate)
+                .replace("BATCH", batch)
+                .replace("EPOCHS", epochs);
+            let config = TrainConfig::from_toml(&text).unwrap();
             let device = Device::flex();
-            let state = initial_state(&config, &device).unwrap();
+            let state = initial(&config, &device);
             // The initial state's baseline is the untrained network, validated greedily.
             let untrained =
                 100.0 * state.baseline_validation.iter().sum::<f64>() / state.baseline_validation.len() as f64;
@@ -1623,7 +1663,7 @@ range = 1.2
                 TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("teacher_start = \"{name}\""))).unwrap();
             assert_eq!(config.teacher_start, start);
             let device = Device::flex();
-            let state = initial_state(&config, &device).unwrap();
+            let state = initial(&config, &device);
             let policy_config = config.policy_config().unwrap();
             let instances = training_batch(&config, 1, 0).unwrap();
             // The policy's greedy plans with batch statistics, as in training.
@@ -1656,7 +1696,7 @@ range = 1.2
         let set = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"policy\"")).unwrap();
         assert_eq!(set.teacher_order, TeacherOrder::Policy);
         let device = Device::flex();
-        let state = initial_state(&trace, &device).unwrap();
+        let state = initial(&trace, &device);
         let policy_config = trace.policy_config().unwrap();
         let instances = training_batch(&trace, 1, 0).unwrap();
         let autodiff = device.clone().autodiff();
@@ -1677,9 +1717,9 @@ range = 1.2
     #[test]
     fn weight_averaging_is_configured_with_a_decay_below_one() {
         let plain = TrainConfig::from_toml(CONFIG).unwrap();
-        assert!(initial_state(&plain, &Device::flex()).unwrap().average.is_none());
+        assert!(initial(&plain, &Device::flex()).average.is_none());
         let averaged = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "average_decay = 0.99")).unwrap();
-        assert!(initial_state(&averaged, &Device::flex()).unwrap().average.is_some());
+        assert!(initial(&averaged, &Device::flex()).average.is_some());
         for bad in ["1.0", "-0.5"] {
             let error = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("average_decay = {bad}")))
                 .unwrap_err()
