@@ -356,7 +356,9 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
                 .grads
                 .get::<D>(param.id)
                 .is_some_and(|g| g.into_data().try_to_vec::<f32>().unwrap().iter().any(|&x| x != 0.0));
-            if !reached {
+            // BatchNorm's running statistics are float parameters that no gradient trains.
+            let statistic = self.path.last().is_some_and(|name| name.starts_with("running_"));
+            if !reached && !statistic {
                 self.unreached.push(self.path.join("."));
             }
         }

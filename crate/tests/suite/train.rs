@@ -94,16 +94,53 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
     (history, plans, log_probs)
 }
 
-/// A checkpoint with its wall times taken out: the JSON header without the history's
-/// `seconds`, and the policy, baseline, optimizer and average blobs as bytes.
-fn checkpoint_without_times(out: &Path) -> (serde_json::Value, Vec<u8>) {
+/// Every float tensor of a network (parameters and BatchNorm statistics), in visit order.
+fn tensors(network: &c2t::model::PolicyNetwork) -> Vec<Vec<f32>> {
+    struct Collect(Vec<Vec<f32>>);
+    impl burn::module::ModuleVisitor for Collect {
+        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
+            self.0.push(param.val().into_data().try_to_vec::<f32>().unwrap());
+        }
+    }
+    let mut collect = Collect(Vec::new());
+    burn::module::Module::visit(network, &mut collect);
+    collect.0
+}
+
+/// A model file as what it holds: its header, and every tensor's values. Burn gives each
+/// parameter a random id per process and writes it into the file, so two processes never
+/// write the same bytes; the ids carry no meaning beyond matching the optimizer's state.
+fn model_contents(path: &Path) -> (c2t::model::store::ModelHeader, Vec<Vec<f32>>) {
+    let (header, network) = from_bytes(&std::fs::read(path).unwrap(), &Device::flex()).unwrap();
+    (header, tensors(&network))
+}
+
+/// A checkpoint as what it restores, wall times aside: the header (config, epoch, learning
+/// rate, baseline validation, history without `seconds`) and the tensors of the policy, the
+/// baseline and the weight average. The optimizer's moments are checked by training on.
+fn checkpoint_contents(out: &Path) -> (serde_json::Value, Vec<Vec<Vec<f32>>>) {
     let bytes = std::fs::read(out.join("checkpoint.c2tckpt")).unwrap();
     let length = u32::from_le_bytes(bytes[..4].try_into().unwrap()) as usize;
     let mut header: serde_json::Value = serde_json::from_slice(&bytes[4..4 + length]).unwrap();
     for record in header["history"].as_array_mut().unwrap() {
         record.as_object_mut().unwrap().remove("seconds");
     }
-    (header, bytes[4 + length..].to_vec())
+    // The blob lengths depend on the ids' encodings, not on what the blobs hold.
+    header.as_object_mut().unwrap().remove("lengths");
+    header.as_object_mut().unwrap().remove("average_length");
+    let (_, state) = c2t::train::restore(&bytes, &Device::flex()).unwrap();
+    let mut networks = vec![tensors(&state.policy), tensors(&state.baseline)];
+    networks.extend(state.average.as_ref().map(tensors));
+    (header, networks)
+}
+
+fn copy_dir(from: &Path, to: &Path) {
+    let _ = std::fs::remove_dir_all(to);
+    std::fs::create_dir_all(to).unwrap();
+    for entry in std::fs::read_dir(from).unwrap() {
+        let entry = entry.unwrap();
+        std::fs::copy(entry.path(), to.join(entry.file_name())).unwrap();
+    }
 }
 
 fn epochs_written(out: &Path) -> usize {
@@ -154,17 +191,32 @@ fn a_run_killed_after_any_epoch_and_resumed_matches_an_uninterrupted_one() {
         assert!(train(&broken, &config, true).wait().unwrap().success());
 
         assert_eq!(outcome(&whole), outcome(&broken), "killed after epoch {kill_after}");
-        let model = std::fs::read(broken.join("model.c2t")).unwrap();
+        let model = broken.join("model.c2t");
         assert_eq!(
-            model,
-            std::fs::read(whole.join("model.c2t")).unwrap(),
-            "killed after epoch {kill_after}: the model files differ"
+            model_contents(&model),
+            model_contents(&whole.join("model.c2t")),
+            "killed after epoch {kill_after}: the models differ"
         );
-        assert!(from_bytes(&model, &Device::flex()).is_ok());
         assert_eq!(
-            checkpoint_without_times(&whole),
-            checkpoint_without_times(&broken),
-            "killed after epoch {kill_after}"
+            checkpoint_contents(&whole),
+            checkpoint_contents(&broken),
+            "killed after epoch {kill_after}: the checkpoints differ"
+        );
+        // One more epoch from each checkpoint: the same run only if the optimizer's moments
+        // (and every other part of the state) were restored exactly.
+        for run in [&whole, &broken] {
+            let extended = dir.join(format!("extended-{kill_after}.toml"));
+            std::fs::write(&extended, std::fs::read_to_string(&config).unwrap().replace("epochs = 4", "epochs = 5"))
+                .unwrap();
+            let again = dir.join(format!("again-{kill_after}-{}", run.file_name().unwrap().to_string_lossy()));
+            copy_dir(run, &again);
+            assert!(train(&again, &extended, true).wait().unwrap().success());
+        }
+        let again = |name: &str| dir.join(format!("again-{kill_after}-{name}"));
+        assert_eq!(
+            outcome(&again("whole")),
+            outcome(&again(&format!("broken-{kill_after}"))),
+            "one epoch on after a kill after epoch {kill_after}"
         );
         assert!(broken.join("curves.svg").is_file());
     }
