@@ -71,8 +71,14 @@ impl Server {
             };
             let root = self.root.clone();
             std::thread::spawn(move || {
-                if let Err(e) = answer(&root, stream) {
-                    eprintln!("serve: {e}");
+                match answer(&root, stream) {
+                    // A browser that closes a connection early (a cancelled fetch, a page
+                    // that navigates away) is not the server's failure.
+                    Err(e)
+                        if matches!(e.kind(), std::io::ErrorKind::BrokenPipe | std::io::ErrorKind::ConnectionReset) => {
+                    }
+                    Err(e) => eprintln!("serve: {e}"),
+                    Ok(()) => {}
                 }
             });
         }
