@@ -868,7 +868,8 @@ async function openLink(previous) {
       if (previous) history.record(previous);
       work = shared.work;
       screen.t = Math.max(0, Math.min(rounds(), shared.round));
-      const what = work.plans.length ? `${work.instance.name || 'an instance'} with its plan at round ${Math.floor(screen.t)}` : (work.instance.name || 'an instance');
+      const name = work.instance.name ? `instance ${work.instance.name}` : 'instance';
+      const what = work.plans.length ? `${name} with its plan at round ${Math.floor(screen.t)}` : name;
       say(previous ? `Opened the shared ${what}; your earlier work is one undo away (Ctrl+Z).` : `Opened the shared ${what}.`);
       return true;
     } catch (error) {
