@@ -262,6 +262,51 @@ test('Share gives a link that opens the drawn instance and its plan at the round
   assert.deepEqual(other.errors, []);
 });
 
+// The other solvers and the files: AM-joint's saved plan is the CLI's route for route, the
+// saved instance is the CLI's file, the search plans within its limit, a saved plan opens
+// again as a plan, and a cancelled plan adds nothing.
+test('AM-joint and the search plan, files save as the CLI writes them and open again, and Cancel stops a plan', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  await generate(page, 'T20U2', 3);
+  const instance = join(scratch, 'T20U2-3.json');
+  writeFileSync(instance, cli(['generate', '--preset', 'T20U2', '--seed', '3']));
+
+  await planWith(page, 'model:am-joint');
+  const saved = join(scratch, 'am-joint-plan.json');
+  const [planDownload] = await Promise.all([page.waitForEvent('download'), page.click('#export-plan')]);
+  await planDownload.saveAs(saved);
+  const model = JSON.parse(readFileSync(join(root, 'models', 'index.json'), 'utf8')).models.find((m) => m.id === 'am-joint').file;
+  const cliPlan = JSON.parse(cli(['solve', instance, '--solver', 'model', '--model', model]));
+  assert.deepEqual(JSON.parse(readFileSync(saved, 'utf8')).routes, cliPlan.routes, 'the page\'s AM-joint plan is the CLI\'s');
+
+  const savedInstance = join(scratch, 'saved-instance.json');
+  const [instanceDownload] = await Promise.all([page.waitForEvent('download'), page.click('#export-instance')]);
+  await instanceDownload.saveAs(savedInstance);
+  assert.equal(readFileSync(savedInstance, 'utf8').trimEnd(), readFileSync(instance, 'utf8').trimEnd());
+
+  await page.selectOption('#solver', 'search');
+  await page.fill('#time-limit', '0.3');
+  const summary = await planWith(page, 'search');
+  assert.match(summary, /^Search, 0\.3 s: ATCR \d+\.\d\d%/);
+
+  const rows = async () => page.locator('#results tbody tr[data-plan]').count();
+  const before = await rows();
+  await page.setInputFiles('#plan-file', saved);
+  await page.waitForFunction((n) => document.querySelectorAll('#results tbody tr[data-plan]').length > n, before);
+  assert.match(await page.textContent('#results tbody'), /File am-joint-plan\.json/);
+
+  await page.fill('#time-limit', '60');
+  const count = await rows();
+  await page.click('#plan');
+  await page.waitForSelector('#cancel:not([hidden])');
+  await page.click('#cancel');
+  await page.waitForFunction(() => !document.getElementById('plan').disabled, null, { timeout: 20000 });
+  assert.match(await page.textContent('#status'), /cancel/i);
+  assert.equal(await rows(), count, 'a cancelled plan adds no row');
+  assert.deepEqual(page.errors, []);
+});
+
 test('the model plans on WebGPU, and the plan is the CPU\'s', async () => {
   const page = await launch(
     ['--enable-unsafe-webgpu', '--enable-features=Vulkan', '--use-vulkan=swiftshader', '--use-angle=vulkan'],
