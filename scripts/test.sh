@@ -18,7 +18,9 @@ echo "== cargo test (release profile, target dir $CARGO_TARGET_DIR)"
 cargo test --release --workspace --locked --features c2t/exact
 
 echo "== wasm: the generator and the greedy policy in wasm agree with the native CLI"
-cargo build --release --locked -p c2t --bin c2t --features exact
+# The native CLI is the one `cargo test` just built for the integration tests: building it
+# again with `cargo build -p c2t` would unify other features (no dev-dependencies) and
+# rebuild burn a second time.
 cargo build --release --locked --target wasm32-unknown-unknown -p c2t-wasm-probe
 node tests/wasm/determinism.mjs \
   "$CARGO_TARGET_DIR/wasm32-unknown-unknown/release/c2t_wasm_probe.wasm" \
