@@ -112,6 +112,15 @@ fn one() -> f64 {
     1.0
 }
 
+/// `(low, high)` when `low <= high` (which no NaN is), else what is wrong with it.
+fn low_high<T: PartialOrd + Copy + std::fmt::Display>((a, b): (T, T), what: &str) -> Result<(T, T), String> {
+    if a <= b {
+        Ok((a, b))
+    } else {
+        Err(format!("{what}: [{a}, {b}] is not a range from low to high"))
+    }
+}
+
 /// A [`DataSpec`] with its names parsed and its ranges checked: what a batch draws from.
 #[derive(Debug, Clone, PartialEq)]
 pub struct DataSampler {
@@ -136,20 +145,6 @@ impl DataSampler {
                 Ok(values)
             }
         };
-        let ordered = |(a, b): (f64, f64), what: &str| {
-            if a.is_finite() && b.is_finite() && a <= b {
-                Ok((a, b))
-            } else {
-                Err(format!("{what}: [{a}, {b}] is not a range from low to high"))
-            }
-        };
-        let counted = |(a, b): (usize, usize), what: &str| {
-            if a <= b {
-                Ok((a, b))
-            } else {
-                Err(format!("{what}: [{a}, {b}] is not a range from low to high"))
-            }
-        };
         let structures = names(spec.structure.values(), "structure")?
             .iter()
             .map(|s| Structure::parse(s).map_err(|e| e.to_string()))
@@ -170,19 +165,19 @@ impl DataSampler {
         };
         let paper = GeneratorConfig::new(Structure::Mixed, 1, 1, 1.0);
         let deps =
-            ordered(spec.deps.map_or((paper.anchor_probability, paper.anchor_probability), |d| d.bounds()), "deps")?;
+            low_high(spec.deps.map_or((paper.anchor_probability, paper.anchor_probability), |d| d.bounds()), "deps")?;
         if !(0.0..=1.0).contains(&deps.0) || !(0.0..=1.0).contains(&deps.1) {
             return Err("deps must lie from 0 to 1".into());
         }
-        let depth = counted(spec.depth.map_or((paper.rings - 1, paper.rings - 1), |d| d.bounds()), "depth")?;
+        let depth = low_high(spec.depth.map_or((paper.rings - 1, paper.rings - 1), |d| d.bounds()), "depth")?;
         if depth.0 == 0 {
             return Err("depth must be at least 1 hop".into());
         }
         Ok(Self {
             structures,
-            tasks: counted(spec.tasks.bounds(), "tasks")?,
-            uavs: counted(spec.uavs.bounds(), "uavs")?,
-            range: ordered(spec.range.bounds(), "range")?,
+            tasks: low_high(spec.tasks.bounds(), "tasks")?,
+            uavs: low_high(spec.uavs.bounds(), "uavs")?,
+            range: low_high(spec.range.bounds(), "range")?,
             layouts,
             bases,
             deps,

@@ -24,23 +24,37 @@ fn generated() -> impl Strategy<Value = Instance> {
 /// An arbitrary instance: tasks anywhere in the square, a random DAG, uneven ranges and
 /// rewards, the base anywhere.
 fn arbitrary() -> impl Strategy<Value = Instance> {
-    (1usize..=120, 1usize..=6, 0.0f64..0.2, any::<u64>()).prop_map(|(m, n, density, seed)| {
-        let mut rng = Rng::seed_from(seed);
-        let point = |rng: &mut Rng| DVec2::new(rng.next_f64(), rng.next_f64());
-        let tasks = (0..m).map(|_| Task { pos: point(&mut rng), reward: rng.uniform(0.0, 3.0) }).collect();
-        let mut label: Vec<usize> = (1..=m).collect();
-        rng.shuffle(&mut label);
-        let mut deps = Vec::new();
-        for a in 0..m {
-            for b in a + 1..m {
-                if rng.chance(density) {
-                    deps.push((label[a], label[b]));
-                }
+    (1usize..=120, 1usize..=6, 0.0f64..0.2, any::<u64>())
+        .prop_map(|(m, n, density, seed)| random_instance("arbitrary", seed, m, n, density, (0.0, 3.0), (0.05, 3.5)))
+}
+
+/// `m` tasks uniform in the square with rewards uniform in `rewards`, a random DAG that
+/// joins each ordered pair of a random labelling with probability `density`, `n` UAVs with
+/// ranges uniform in `ranges`, and the base anywhere.
+fn random_instance(
+    name: &str,
+    seed: u64,
+    m: usize,
+    n: usize,
+    density: f64,
+    rewards: (f64, f64),
+    ranges: (f64, f64),
+) -> Instance {
+    let mut rng = Rng::seed_from(seed);
+    let point = |rng: &mut Rng| DVec2::new(rng.next_f64(), rng.next_f64());
+    let tasks = (0..m).map(|_| Task { pos: point(&mut rng), reward: rng.uniform(rewards.0, rewards.1) }).collect();
+    let mut label: Vec<usize> = (1..=m).collect();
+    rng.shuffle(&mut label);
+    let mut deps = Vec::new();
+    for a in 0..m {
+        for b in a + 1..m {
+            if rng.chance(density) {
+                deps.push((label[a], label[b]));
             }
         }
-        let uavs = (0..n).map(|_| Uav { range: rng.uniform(0.05, 3.5) }).collect();
-        Instance::new("arbitrary", point(&mut rng), tasks, deps, uavs).expect("a DAG by construction")
-    })
+    }
+    let uavs = (0..n).map(|_| Uav { range: rng.uniform(ranges.0, ranges.1) }).collect();
+    Instance::new(name, point(&mut rng), tasks, deps, uavs).expect("a DAG by construction")
 }
 
 fn any_instance() -> impl Strategy<Value = Instance> {
@@ -380,23 +394,8 @@ fn all_route_sets(tasks: usize, uavs: usize) -> Vec<Vec<Vec<usize>>> {
 
 /// A tiny instance with a dense random DAG: up to 6 tasks, 2 UAVs of uneven ranges.
 fn tiny_dense() -> impl Strategy<Value = Instance> {
-    (1usize..=6, 0.3f64..0.9, any::<u64>()).prop_map(|(m, density, seed)| {
-        let mut rng = Rng::seed_from(seed);
-        let point = |rng: &mut Rng| DVec2::new(rng.next_f64(), rng.next_f64());
-        let tasks = (0..m).map(|_| Task { pos: point(&mut rng), reward: rng.uniform(0.5, 2.0) }).collect();
-        let mut label: Vec<usize> = (1..=m).collect();
-        rng.shuffle(&mut label);
-        let mut deps = Vec::new();
-        for a in 0..m {
-            for b in a + 1..m {
-                if rng.chance(density) {
-                    deps.push((label[a], label[b]));
-                }
-            }
-        }
-        let uavs = (0..2).map(|_| Uav { range: rng.uniform(0.6, 2.5) }).collect();
-        Instance::new("tiny-dense", point(&mut rng), tasks, deps, uavs).expect("a DAG by construction")
-    })
+    (1usize..=6, 0.3f64..0.9, any::<u64>())
+        .prop_map(|(m, density, seed)| random_instance("tiny-dense", seed, m, 2, density, (0.5, 2.0), (0.6, 2.5)))
 }
 
 /// Moves that turn a valid plan into a nearby one that may break a rule.
