@@ -262,7 +262,8 @@ fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
         assert!(out.status.success());
         serde_json::from_str::<serde_json::Value>(&stdout(&out)).unwrap()["metrics"]["reward"].as_f64().unwrap()
     };
-    assert!(reward(&searched) >= reward(&greedy));
+    // The greedy plan does 35 of the 50 tasks; 300 iterations find more (40).
+    assert!(reward(&searched) > reward(&greedy), "the search found nothing better than greedy");
     let out =
         c2t(&["solve", path(&instance), "--solver", "search", "--time-limit", "0.2", "--iterations", "100000000"]);
     assert!(out.status.success(), "{}", stderr(&out));
