@@ -62,7 +62,7 @@ print(f"- Budget: {len(history)} epochs, {instances:,} training instances, {seco
 print(f"  (the sum of the epochs' wall times in `metrics.jsonl`).")
 print(f"- Baseline updates after epochs {', '.join(map(str, updates)) or 'none'}; greedy validation ATCR of the")
 print(f"  shipped baseline: {final_baseline:.3f}% (validation set: the run's own mix, seed-fixed).")
-print(f"- Command: `c2t train --config configs/{label}.toml --out runs/{label}`,")
+print(f"- Command: `c2t train --config CONFIG --out runs/{label}` (CONFIG: the file in `configs/` whose header names this model),")
 print(f"  continued with `--resume` where a stretch was cut; `checkpoint.c2tckpt` resumes it.\n")
 print("Configuration (`config.toml`, as saved by the run):\n")
 print("```toml\n" + config.strip() + "\n```\n")
