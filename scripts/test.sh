@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # The whole test suite: the formatting check; unit, integration and property tests of
-# every crate (the exact solver included); the wasm build of the core compared byte for
-# byte with the native build; the wasm-bindgen tests of the browser build in headless
-# Chromium (generator, shipped weights, CPU against WebGPU); and the end-to-end suite that
-# drives the planner page. Installs what is missing first (scripts/install-deps.sh all).
-# Any failure fails it.
+# every crate (the exact solver included); clippy; the wasm build of the core compared
+# byte for byte with the native build; the wasm-bindgen tests of the browser build in
+# headless Chromium (generator, shipped weights, CPU against WebGPU); and the end-to-end
+# suite that drives the planner page. Installs what is missing first
+# (scripts/install-deps.sh all). Any failure fails it.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
@@ -16,6 +16,9 @@ cargo fmt --all --check
 
 echo "== cargo test (release profile, target dir $CARGO_TARGET_DIR)"
 cargo test --release --workspace --locked --features c2t/exact
+
+echo "== cargo clippy (every target, warnings are errors)"
+cargo clippy --release --locked --workspace --features c2t/exact --all-targets -- -D warnings
 
 echo "== wasm: the generator and the greedy policy in wasm agree with the native CLI"
 # The native CLI is the one `cargo test` just built for the integration tests: building it

@@ -207,9 +207,10 @@ mod mip {
                 }
             }
         }
-        // y[u][k][(i, j)].
-        let mut out_of: Vec<Vec<Vec<Vec<(Col, f64)>>>> = vec![vec![vec![Vec::new(); m1]; last + 1]; n];
-        let mut into: Vec<Vec<Vec<Vec<(Col, f64)>>>> = vec![vec![vec![Vec::new(); m1]; last + 1]; n];
+        // y[u][k][(i, j)]: the arcs out of and into each node, by UAV and round.
+        type Arcs = Vec<Vec<Vec<Vec<(Col, f64)>>>>;
+        let mut out_of: Arcs = vec![vec![vec![Vec::new(); m1]; last + 1]; n];
+        let mut into: Arcs = vec![vec![vec![Vec::new(); m1]; last + 1]; n];
         let mut range_rows: Vec<Vec<(Col, f64)>> = vec![Vec::new(); n];
         for u in 0..n {
             for k in 1..=last {
@@ -264,7 +265,7 @@ mod mip {
         let x = &x;
         for i in 1..m1 {
             let row: Vec<(Col, f64)> =
-                (0..n).flat_map(|u| (1..=last).filter_map(move |k| x[u][k][i])).map(|c| (c, 1.0)).collect();
+                x.iter().flat_map(|xu| (1..=last).filter_map(move |k| xu[k][i])).map(|c| (c, 1.0)).collect();
             problem.add_row(..=1.0, &row);
         }
         for &(a, b) in instance.dependencies() {

@@ -8,6 +8,10 @@
 //! so that the command-line tool, the browser build and the tests share it unchanged.
 //! See `ARCHITECTURE.md` at the repository root for the map.
 
+// burn's `slice` takes one range per dimension, so `[0..n]` is a one-dimensional slice,
+// not the mistaken one-element array of ranges this lint looks for.
+#![allow(clippy::single_range_in_vec_init)]
+
 pub mod bench;
 pub mod causal;
 pub mod exact;

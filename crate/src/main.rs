@@ -537,7 +537,7 @@ fn run_generate(args: GenerateArgs) -> Outcome {
         if args.out == "-" {
             write_output("-", &instance.to_json())?;
         } else {
-            write_atomic(&dir.join(format!("{}.json", instance.name())), &instance.to_json())?;
+            write_atomic(&dir.join(format!("{}.json", instance.name())), instance.to_json())?;
         }
     }
     let n = stats.len() as f64;
@@ -807,7 +807,7 @@ fn run_train(args: TrainArgs) -> Outcome {
                     given.epochs,
                     given.imitation_epochs
                 );
-                write_atomic(&args.out.join("config.toml"), &given.to_toml())?;
+                write_atomic(&args.out.join("config.toml"), given.to_toml())?;
             }
             eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
             (given, state)
@@ -826,7 +826,7 @@ fn run_train(args: TrainArgs) -> Outcome {
             c2t::model::Variant::parse(variant).map_err(|e| Failure(format!("--variant: {e}")))?;
             config.variant = variant.clone();
         }
-        write_atomic(&args.out.join("config.toml"), &config.to_toml())?;
+        write_atomic(&args.out.join("config.toml"), config.to_toml())?;
         let start = match &args.init {
             Some(path) => Some(std::fs::read(path).map_err(|e| Failure(format!("{}: {e}", path.display())))?),
             None => None,

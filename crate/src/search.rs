@@ -157,7 +157,7 @@ impl Solution {
             let new_round = self.round(shifted).expect("visited") + 1;
             for &d in instance.successors(shifted) {
                 if let Some((dr, dp)) = self.place[d] {
-                    if dr != route && dp + 1 <= new_round {
+                    if dr != route && dp < new_round {
                         return None;
                     }
                 }

@@ -395,6 +395,8 @@ fn teacher_choices(
     Ok(choices)
 }
 
+// Eight arguments: the decoder value the codebase issue asks for would carry most of them.
+#[allow(clippy::too_many_arguments)]
 async fn decode_with(
     network: &PolicyNetwork,
     config: &PolicyConfig,

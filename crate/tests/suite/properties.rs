@@ -278,9 +278,9 @@ mod tensor_environment {
             for (u, view) in views.iter().enumerate().skip(env.state().uavs.len()) {
                 prop_assert!(view.returned && view.history.iter().all(|&h| !h), "padding UAV {} of instance {}", u, b);
             }
-            for j in 0..nodes {
+            for (j, &done) in completed.iter().enumerate().take(nodes) {
                 prop_assert_eq!(
-                    completed[j],
+                    done,
                     j < env.instance().num_nodes() && env.is_completed(j),
                     "task {} of instance {}",
                     j,
