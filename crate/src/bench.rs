@@ -54,7 +54,7 @@ impl Family {
                 _ => return Err(bad("unknown change: expected layout, base, deps or depth")),
             }
         }
-        crate::generator::generate(&family.config, 0, 0)?;
+        family.config.check()?;
         family.name = text.to_string();
         Ok(family)
     }
@@ -82,9 +82,7 @@ impl Family {
         let tasks = tasks.parse::<usize>().map_err(|_| bad())?;
         let uavs = uavs.parse::<usize>().map_err(|_| bad())?;
         let range = range.unwrap_or(if structure == Structure::Mixed { 1.8 } else { 2.0 });
-        let config = GeneratorConfig::new(structure, tasks, uavs, range);
-        crate::generator::generate(&config, 0, 0)?;
-        Ok(Self { name: text.to_string(), config })
+        Ok(Self { name: text.to_string(), config: GeneratorConfig::new(structure, tasks, uavs, range) })
     }
 }
 

@@ -212,7 +212,9 @@ impl GeneratorConfig {
         format!("T{}U{}", self.tasks, self.uavs)
     }
 
-    fn check(&self) -> Result<(), GeneratorError> {
+    /// Whether the generator accepts this configuration: what [`generate`] refuses, it
+    /// refuses here, without generating anything.
+    pub fn check(&self) -> Result<(), GeneratorError> {
         let bad = |what: &str| Err(GeneratorError::BadParameter(what.to_string()));
         if self.tasks == 0 {
             return bad("tasks must be at least 1");
@@ -331,7 +333,11 @@ struct Placed {
 const CENTRE: DVec2 = DVec2::new(0.5, 0.5);
 
 fn polar(radius: f64, angle: f64) -> DVec2 {
-    CENTRE + DVec2::new(radius * libm::cos(angle), radius * libm::sin(angle))
+    polar_around(CENTRE, radius, angle)
+}
+
+fn polar_around(centre: DVec2, radius: f64, angle: f64) -> DVec2 {
+    centre + DVec2::new(radius * libm::cos(angle), radius * libm::sin(angle))
 }
 
 /// The cluster centres of [`Layout::Clusters`].
@@ -376,8 +382,7 @@ fn candidate(config: &GeneratorConfig, centres: &[DVec2], rng: &mut Rng) -> (DVe
             let centre = centres[rng.below(centres.len())];
             let radius = CLUSTER_RADIUS * rng.next_f64().sqrt();
             let angle = rng.uniform(0.0, std::f64::consts::TAU);
-            let pos = (centre + DVec2::new(radius * libm::cos(angle), radius * libm::sin(angle)))
-                .clamp(DVec2::ZERO, DVec2::ONE);
+            let pos = polar_around(centre, radius, angle).clamp(DVec2::ZERO, DVec2::ONE);
             around_centre(pos, 0.5)
         }
         Layout::Ring => {

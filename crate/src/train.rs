@@ -112,6 +112,22 @@ fn one() -> f64 {
     1.0
 }
 
+/// The values a list of names stands for (`default` alone when there is no list), or what
+/// is wrong with it.
+fn parsed<T, E: std::fmt::Display>(
+    names: Option<&OneOf<String>>,
+    default: T,
+    what: &str,
+    parse: impl Fn(&str) -> Result<T, E>,
+) -> Result<Vec<T>, String> {
+    let Some(names) = names else { return Ok(vec![default]) };
+    let names = names.values();
+    if names.is_empty() {
+        return Err(format!("{what}: the list is empty"));
+    }
+    names.iter().map(|n| parse(n).map_err(|e| e.to_string())).collect()
+}
+
 /// `(low, high)` when `low <= high` (which no NaN is), else what is wrong with it.
 fn low_high<T: PartialOrd + Copy + std::fmt::Display>((a, b): (T, T), what: &str) -> Result<(T, T), String> {
     if a <= b {
@@ -138,31 +154,9 @@ pub struct DataSampler {
 
 impl DataSampler {
     fn new(spec: &DataSpec) -> Result<Self, String> {
-        let names = |values: Vec<String>, what: &str| {
-            if values.is_empty() {
-                Err(format!("{what}: the list is empty"))
-            } else {
-                Ok(values)
-            }
-        };
-        let structures = names(spec.structure.values(), "structure")?
-            .iter()
-            .map(|s| Structure::parse(s).map_err(|e| e.to_string()))
-            .collect::<Result<_, _>>()?;
-        let layouts = match &spec.layout {
-            Some(l) => names(l.values(), "layout")?
-                .iter()
-                .map(|l| Layout::parse(l).map_err(|e| e.to_string()))
-                .collect::<Result<_, _>>()?,
-            None => vec![Layout::Disk],
-        };
-        let bases = match &spec.base {
-            Some(b) => names(b.values(), "base")?
-                .iter()
-                .map(|b| BasePlacement::parse(b).map_err(|e| e.to_string()))
-                .collect::<Result<_, _>>()?,
-            None => vec![BasePlacement::Annulus],
-        };
+        let structures = parsed(Some(&spec.structure), Structure::Mixed, "structure", Structure::parse)?;
+        let layouts = parsed(spec.layout.as_ref(), Layout::Disk, "layout", Layout::parse)?;
+        let bases = parsed(spec.base.as_ref(), BasePlacement::Annulus, "base", BasePlacement::parse)?;
         let paper = GeneratorConfig::new(Structure::Mixed, 1, 1, 1.0);
         let deps =
             low_high(spec.deps.map_or((paper.anchor_probability, paper.anchor_probability), |d| d.bounds()), "deps")?;
@@ -204,27 +198,28 @@ impl DataSampler {
         config
     }
 
-    /// The configurations at the corners of the spec (every combination of each field's
-    /// extremes and values), which must all generate for the spec to be accepted.
-    fn corners(&self) -> Vec<GeneratorConfig> {
-        let mut corners = Vec::new();
+    /// The configurations the spec can draw at its two ends (every field at its lowest, then
+    /// at its highest), for each structure, layout and base: the generator checks each
+    /// field on its own, so these stand for every draw.
+    fn ends(&self) -> Vec<GeneratorConfig> {
+        let mut ends = Vec::new();
         for &structure in &self.structures {
-            for tasks in [self.tasks.0, self.tasks.1] {
-                for uavs in [self.uavs.0, self.uavs.1] {
-                    for &layout in &self.layouts {
-                        for &base in &self.bases {
-                            let mut config = GeneratorConfig::new(structure, tasks, uavs, self.range.0);
-                            config.layout = layout;
-                            config.base = base;
-                            config.anchor_probability = self.deps.1;
-                            config.rings = self.depth.1 + 1;
-                            corners.push(config);
-                        }
+            for &layout in &self.layouts {
+                for &base in &self.bases {
+                    for high in [false, true] {
+                        let end = |(a, b): (usize, usize)| if high { b } else { a };
+                        let range = if high { self.range.1 } else { self.range.0 };
+                        let mut config = GeneratorConfig::new(structure, end(self.tasks), end(self.uavs), range);
+                        config.layout = layout;
+                        config.base = base;
+                        config.anchor_probability = if high { self.deps.1 } else { self.deps.0 };
+                        config.rings = end(self.depth) + 1;
+                        ends.push(config);
                     }
                 }
             }
         }
-        corners
+        ends
     }
 }
 
@@ -435,8 +430,8 @@ impl TrainConfig {
         // Each data spec must be something the generator accepts; checked once here rather
         // than on every batch.
         for (i, sampler) in config.generators()?.iter().enumerate() {
-            for corner in sampler.corners() {
-                generate(&corner, 0, 0).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
+            for end in sampler.ends() {
+                end.check().map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))?;
             }
         }
         let positive = [

@@ -576,7 +576,7 @@ fn a_weight_average_moves_each_tensor_towards_the_current_one() {
 }
 
 /// Every float tensor of a module (parameters and running statistics), in visiting order.
-fn float_tensors(network: &PolicyNetwork) -> Vec<Vec<f32>> {
+pub(crate) fn float_tensors(network: &PolicyNetwork) -> Vec<Vec<f32>> {
     struct Collect(Vec<Vec<f32>>);
     impl ModuleVisitor for Collect {
         fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {

@@ -6,6 +6,8 @@ use std::process::Command;
 use std::time::{Duration, Instant};
 
 use burn::prelude::*;
+
+use crate::model::float_tensors;
 use c2t::model::decode::{decode, Selection};
 use c2t::model::store::from_bytes;
 use c2t::train::{paired_t_test_greater, TrainConfig};
@@ -94,25 +96,12 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
     (history, plans, log_probs)
 }
 
-/// Every float tensor of a network (parameters and BatchNorm statistics), in visit order.
-fn tensors(network: &c2t::model::PolicyNetwork) -> Vec<Vec<f32>> {
-    struct Collect(Vec<Vec<f32>>);
-    impl burn::module::ModuleVisitor for Collect {
-        fn visit_float<const D: usize>(&mut self, param: &burn::module::Param<Tensor<D>>) {
-            self.0.push(param.val().into_data().try_to_vec::<f32>().unwrap());
-        }
-    }
-    let mut collect = Collect(Vec::new());
-    burn::module::Module::visit(network, &mut collect);
-    collect.0
-}
-
 /// A model file as what it holds: its header, and every tensor's values. Burn gives each
 /// parameter a random id per process and writes it into the file, so two processes never
 /// write the same bytes; the ids carry no meaning beyond matching the optimizer's state.
 fn model_contents(path: &Path) -> (c2t::model::store::ModelHeader, Vec<Vec<f32>>) {
     let (header, network) = from_bytes(&std::fs::read(path).unwrap(), &Device::flex()).unwrap();
-    (header, tensors(&network))
+    (header, float_tensors(&network))
 }
 
 /// A checkpoint as what it restores, wall times aside: the header (config, epoch, learning
@@ -129,8 +118,8 @@ fn checkpoint_contents(out: &Path) -> (serde_json::Value, Vec<Vec<Vec<f32>>>) {
     header.as_object_mut().unwrap().remove("lengths");
     header.as_object_mut().unwrap().remove("average_length");
     let (_, state) = c2t::train::restore(&bytes, &Device::flex()).unwrap();
-    let mut networks = vec![tensors(&state.policy), tensors(&state.baseline)];
-    networks.extend(state.average.as_ref().map(tensors));
+    let mut networks = vec![float_tensors(&state.policy), float_tensors(&state.baseline)];
+    networks.extend(state.average.as_ref().map(float_tensors));
     (header, networks)
 }
 
