@@ -805,6 +805,10 @@ pub fn initial_state_from(
             // with the model's calibrated statistics.
             header.config.frozen_decoder_statistics = policy_config.frozen_decoder_statistics;
             network.decoder.set_frozen_statistics(policy_config.frozen_decoder_statistics.unwrap_or(false));
+            // So is the factor of the mixing logits: the stored logits are rescaled so that
+            // the starting network computes what the model computes.
+            header.config.logit_scale = policy_config.logit_scale;
+            network.encoder.set_logit_scale(policy_config.logit_scale.unwrap_or(1.0));
             if header.config != policy_config {
                 return Err(TrainError::Config(format!(
                     "the starting model is a different network than the config's: {:?} against {:?}",
@@ -1642,6 +1646,70 @@ range = 1.5
                 recorder.0
             );
         }
+    }
+
+    /// The largest distance of any layer's channel weights from equal weights.
+    fn channel_spread(policy: &PolicyNetwork) -> f64 {
+        let weights = policy.encoder.channel_weights();
+        let channels = weights[0].dims()[0] as f64;
+        weights
+            .into_iter()
+            .flat_map(|w| w.into_data().try_to_vec::<f32>().unwrap())
+            .map(|w| (f64::from(w) - 1.0 / channels).abs())
+            .fold(0.0, f64::max)
+    }
+
+    /// The CGA channel weights move when their logits are scaled. On deep chains (every
+    /// task an anchor, chains of up to 7 hops), where the successor and predecessor
+    /// channels carry what the precedence masks depend on, a small network imitates the
+    /// search for a few epochs. With the paper's parametrization the channel weights stay
+    /// within a few thousandths of equal weights, because Adam moves a parameter by about
+    /// the learning rate per step; with the logits scaled by 100 they leave them. (Measured
+    /// with 16 epochs: spreads 0.002 and 0.086; the teacher's imitation loss on unseen
+    /// batches was 104.07 with the learned weights and 104.14 with equal ones, see
+    /// docs/TRAINING.md.)
+    #[test]
+    fn the_channel_weights_move_on_deep_chains_when_their_logits_are_scaled() {
+        let text = |scale: f64| {
+            format!(
+                r#"
+seed = 3
+epochs = 8
+imitation_epochs = 8
+instances_per_epoch = 256
+batch_size = 32
+validation_instances = 8
+learning_rate = 1e-3
+teacher_iterations = 20
+
+[model]
+d_model = 32
+n_heads = 2
+d_ff = 64
+n_layers = 1
+logit_scale = {scale}
+
+[[data]]
+structure = "long-chain"
+tasks = 20
+uavs = 2
+range = 2.0
+deps = 1.0
+depth = 7
+"#
+            )
+        };
+        let device = Device::flex();
+        let mut spreads = Vec::new();
+        for scale in [1.0, 100.0] {
+            let config = TrainConfig::from_toml(&text(scale)).unwrap();
+            let state = initial(&config, &device);
+            assert!(channel_spread(&state.policy) < 1e-6);
+            let state = train(&config, state, &device, &mut Recorder(Vec::new())).unwrap();
+            spreads.push(channel_spread(&state.policy));
+        }
+        assert!(spreads[0] < 0.01, "the paper's logits moved {:.4}", spreads[0]);
+        assert!(spreads[1] > 0.05, "the scaled logits moved only {:.4}", spreads[1]);
     }
 
     /// Started from the policy's own greedy plans, whole or after some of their rounds,

@@ -16,6 +16,10 @@ pub struct CausalGraphAttentionConfig {
     pub d_model: usize,
     /// Number of hops `R`; the module has `2R` channels.
     pub max_hops: usize,
+    /// The channel logits are this factor times the stored parameter (see
+    /// [`super::PolicyConfig::logit_scale`]). Default 1: the paper's logits.
+    #[config(default = 1.0)]
+    pub logit_scale: f64,
 }
 
 impl CausalGraphAttentionConfig {
@@ -26,6 +30,7 @@ impl CausalGraphAttentionConfig {
             project: LinearConfig::new(self.d_model, channels * self.d_model).with_bias(false).init(device),
             combine: LinearConfig::new(self.d_model, self.d_model).with_bias(false).init(device),
             alpha: Param::from_tensor(Tensor::zeros([channels], device)),
+            logit_scale: self.logit_scale,
             channels,
             d_model: self.d_model,
         }
@@ -40,9 +45,10 @@ impl CausalGraphAttentionConfig {
 pub struct CausalGraphAttention {
     project: Linear,
     combine: Linear,
-    /// The learned channel logits `alpha^(l)`, in operator order
+    /// The learned channel logits `alpha^(l)` divided by `logit_scale`, in operator order
     /// `[succ_1, pred_1, succ_2, pred_2, ...]`.
     alpha: Param<Tensor<1>>,
+    logit_scale: f64,
     channels: usize,
     d_model: usize,
 }
@@ -59,7 +65,7 @@ pub struct CgaOutput {
 impl CausalGraphAttention {
     /// The channel weights `softmax(alpha)`, `[2R]`.
     pub fn channel_weights(&self) -> Tensor<1> {
-        softmax(self.alpha.val(), 0)
+        softmax(self.alpha.val().mul_scalar(self.logit_scale), 0)
     }
 
     /// # Shapes
@@ -90,14 +96,21 @@ pub struct EncoderLayerConfig {
     pub d_ff: usize,
     /// Hops `R` of the causal channels; `None` leaves the CGA branch out (MHA only).
     pub max_hops: Option<usize>,
+    /// The CGA channel logits and the MixConnection logits are this factor times their
+    /// stored parameters (see [`super::PolicyConfig::logit_scale`]). Default 1.
+    #[config(default = 1.0)]
+    pub logit_scale: f64,
 }
 
 impl EncoderLayerConfig {
     pub fn init(&self, device: &Device) -> EncoderLayer {
         EncoderLayer {
             attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
-            cga: self.max_hops.map(|r| CausalGraphAttentionConfig::new(self.d_model, r).init(device)),
+            cga: self.max_hops.map(|r| {
+                CausalGraphAttentionConfig::new(self.d_model, r).with_logit_scale(self.logit_scale).init(device)
+            }),
             beta: Param::from_tensor(Tensor::zeros([2], device)),
+            logit_scale: self.logit_scale,
             norm_mix: BatchNormConfig::new(self.d_model).init(device),
             feed_forward_in: LinearConfig::new(self.d_model, self.d_ff).init(device),
             feed_forward_out: LinearConfig::new(self.d_ff, self.d_model).init(device),
@@ -111,8 +124,9 @@ impl EncoderLayerConfig {
 pub struct EncoderLayer {
     attention: Attention,
     cga: Option<CausalGraphAttention>,
-    /// The MixConnection logits `beta^(l) = [beta_m, beta_c]`.
+    /// The MixConnection logits `beta^(l) = [beta_m, beta_c]` divided by `logit_scale`.
     beta: Param<Tensor<1>>,
+    logit_scale: f64,
     norm_mix: BatchNorm,
     feed_forward_in: Linear,
     feed_forward_out: Linear,
@@ -153,7 +167,7 @@ impl EncoderLayer {
         let (mixed, channel_weights, mix, message_norms) = match (&self.cga, operators) {
             (Some(cga), Some(operators)) => {
                 let causal = cga.forward(nodes.clone(), operators.clone());
-                let mix = softmax(self.beta.val(), 0);
+                let mix = softmax(self.beta.val().mul_scalar(self.logit_scale), 0);
                 let m = mix.clone().slice([0..1]).reshape([1, 1, 1]);
                 let c = mix.clone().slice([1..2]).reshape([1, 1, 1]);
                 let mixed = mha.context.mul(m).add(causal.output.mul(c));
@@ -198,6 +212,26 @@ pub struct Encoder {
 }
 
 impl Encoder {
+    /// Changes the factor of the CGA channel logits and the MixConnection logits to
+    /// `logit_scale`, dividing the stored parameters so that the network computes what it
+    /// computed before.
+    pub(crate) fn set_logit_scale(&mut self, logit_scale: f64) {
+        for layer in &mut self.layers {
+            let factor = layer.logit_scale / logit_scale;
+            layer.logit_scale = logit_scale;
+            layer.beta = layer.beta.clone().map(|beta| beta.mul_scalar(factor));
+            if let Some(cga) = &mut layer.cga {
+                cga.logit_scale = logit_scale;
+                cga.alpha = cga.alpha.clone().map(|alpha| alpha.mul_scalar(factor));
+            }
+        }
+    }
+
+    /// Each layer's channel weights `softmax(alpha)`, `[2R]` (none without CGA).
+    pub fn channel_weights(&self) -> Vec<Tensor<1>> {
+        self.layers.iter().filter_map(|layer| layer.cga.as_ref().map(CausalGraphAttention::channel_weights)).collect()
+    }
+
     /// Every BatchNorm of the encoder, layer by layer, in forward order.
     pub(crate) fn batch_norms_mut(&mut self) -> impl Iterator<Item = &mut BatchNorm> {
         self.layers.iter_mut().flat_map(|layer| [&mut layer.norm_mix, &mut layer.norm_feed_forward])

@@ -109,6 +109,16 @@ pub struct PolicyConfig {
     /// from before it still load.
     #[config(default = "None")]
     pub frozen_decoder_statistics: Option<bool>,
+    /// Beyond the paper: the encoder's CGA channel logits `alpha` and MixConnection logits
+    /// `beta` are this factor times their stored parameters. Adam moves a parameter by at
+    /// most about the learning rate per step, whatever its gradient, and these logits must
+    /// move by about 1 to change what they weigh, where a weight matrix's entries are of the
+    /// order of 0.1; a factor of 100 lets them move as far per step as the rest of the
+    /// network relative to its size. The function is the paper's for any factor. Default
+    /// none, as 1: the paper's parametrization. An option, so that model files from before
+    /// it still load.
+    #[config(default = "None")]
+    pub logit_scale: Option<f64>,
 }
 
 impl PolicyConfig {
@@ -138,6 +148,11 @@ impl PolicyConfig {
         if !(self.tanh_clip.is_finite() && self.tanh_clip > 0.0) {
             return Err("tanh_clip must be finite and positive".into());
         }
+        if let Some(scale) = self.logit_scale {
+            if !(scale.is_finite() && scale > 0.0) {
+                return Err(format!("logit_scale ({scale}) must be finite and positive"));
+            }
+        }
         Ok(())
     }
 
@@ -153,7 +168,8 @@ impl PolicyConfig {
             .with_d_model(self.d_model)
             .with_n_heads(self.n_heads)
             .with_d_ff(self.d_ff)
-            .with_max_hops(self.channel_hops());
+            .with_max_hops(self.channel_hops())
+            .with_logit_scale(self.logit_scale.unwrap_or(1.0));
         Ok(PolicyNetwork {
             encoder: EncoderConfig::new(layer).with_n_layers(self.n_layers).init(device),
             decoder: DecoderConfig::new()
