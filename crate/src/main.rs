@@ -88,8 +88,9 @@ struct BenchArgs {
     #[arg(long = "family", required_unless_present = "suite")]
     families: Vec<String>,
     /// A method: [LABEL=]greedy | random | search | exact | model:FILE; a model may take
-    /// ,samples=N, ,symmetries, ,radius=R (partial observability) and ,then-search=SECONDS
-    /// (the search warm-started from the model's plan), the search and the exact solver
+    /// ,samples=N, ,symmetries, ,radius=R (partial observability), and ,then-search=SECONDS
+    /// (the search warm-started from the model's plan) or ,budget=SECONDS (the same search,
+    /// until model and search together have taken that long); the search and the exact solver
     /// ,time=SECONDS, the search ,iterations=N (with time alone, time is its stop; with
     /// both, the first reached). Repeat for several.
     #[arg(long = "solver", required_unless_present = "suite")]
@@ -863,8 +864,18 @@ struct BenchMethod {
     time_limit: Option<f64>,
     /// The perception radius the method plans under, if any.
     radius: Option<f64>,
-    /// Seconds of search warm-started from the solver's plan, if any.
-    then_search: Option<f64>,
+    /// The search warm-started from the solver's plan, if any.
+    then_search: Option<ThenSearch>,
+}
+
+/// How long the search that follows a model's plan runs.
+#[derive(Clone, Copy)]
+enum ThenSearch {
+    /// This many seconds after the model's plan.
+    For(f64),
+    /// Until the whole method has taken this many seconds, the model's decoding included
+    /// (no search at all when the model took them).
+    Until(f64),
 }
 
 fn bench_solver(spec: &str) -> Result<BenchMethod, Failure> {
@@ -887,11 +898,16 @@ fn bench_solver(spec: &str) -> Result<BenchMethod, Failure> {
                     number(r).ok_or_else(|| Failure(format!("--solver {spec}: radius must be a positive distance")))?,
                 )
             }
-            Some(("then-search", t)) if kind.starts_with("model:") => {
-                then_search = Some(
+            Some(("then-search", t)) if kind.starts_with("model:") && then_search.is_none() => {
+                then_search = Some(ThenSearch::For(
                     number(t)
                         .ok_or_else(|| Failure(format!("--solver {spec}: then-search must be positive seconds")))?,
-                )
+                ))
+            }
+            Some(("budget", t)) if kind.starts_with("model:") && then_search.is_none() => {
+                then_search = Some(ThenSearch::Until(
+                    number(t).ok_or_else(|| Failure(format!("--solver {spec}: budget must be positive seconds")))?,
+                ))
             }
             Some(("samples", n)) => {
                 options.samples =
@@ -1005,18 +1021,25 @@ fn run_bench(args: BenchArgs) -> Outcome {
                 };
                 let start = Instant::now();
                 let solved = solve_with_stop(instance, env, &solver, &mut stopwatch(method.time_limit, false))
-                    .and_then(|outcome| match method.then_search {
+                    .and_then(|outcome| {
+                        let seconds = match method.then_search {
+                            None => return Ok(outcome),
+                            Some(ThenSearch::For(seconds)) => seconds,
+                            Some(ThenSearch::Until(budget)) => budget - start.elapsed().as_secs_f64(),
+                        };
+                        if seconds <= 0.0 {
+                            return Ok(outcome);
+                        }
                         // The search plans with full information, from the model's plan.
-                        Some(limit) => solve_with_stop(
+                        solve_with_stop(
                             instance,
                             EnvOptions::default(),
                             &Solver::Search(
                                 c2t::search::SearchOptions { iterations: usize::MAX, ..Default::default() },
                                 Some(outcome.plan),
                             ),
-                            &mut stopwatch(Some(limit), false),
-                        ),
-                        None => Ok(outcome),
+                            &mut stopwatch(Some(seconds), false),
+                        )
                     });
                 let outcome = match solved {
                     Ok(outcome) => outcome,

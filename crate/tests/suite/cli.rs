@@ -235,6 +235,29 @@ fn every_suite_runs_at_a_tiny_count() {
     assert!(!out.status.success());
 }
 
+/// The search warm-started from a model's plan, for a time of its own or within a budget
+/// for both, never completes fewer tasks than the model's plan alone: its best starts as
+/// that plan. The two ways of giving it time do not go together.
+#[test]
+fn a_models_plan_warm_starts_the_search() {
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
+    let methods =
+        [format!("model:{model}"), format!("model:{model},then-search=0.02"), format!("model:{model},budget=0.05")];
+    let mut args = vec!["bench", "--family", "T30U2@1.2", "--count", "4", "--json"];
+    for method in &methods {
+        args.extend(["--solver", method]);
+    }
+    let out = c2t(&args);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    let atcr: Vec<f64> = json["rows"].as_array().unwrap().iter().map(|r| r["atcr"]["mean"].as_f64().unwrap()).collect();
+    assert_eq!(atcr.len(), 3);
+    assert!(atcr[1] >= atcr[0] && atcr[2] >= atcr[0], "{atcr:?}");
+    let both = format!("model:{model},budget=0.05,then-search=0.02");
+    let out = c2t(&["bench", "--family", "T10U2", "--solver", &both]);
+    assert!(stderr(&out).contains("unknown option \"then-search=0.02\""), "{}", stderr(&out));
+}
+
 #[test]
 fn search_improves_on_greedy_within_its_limits_and_takes_a_warm_start() {
     let dir = scratch("search");
