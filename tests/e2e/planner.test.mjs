@@ -225,6 +225,118 @@ test('draw by hand, refuse a cycle, open a bad file, and find the work after a r
   assert.deepEqual(page.errors, []);
 });
 
+// Every kind of edit changes the instance as it says, and undo and redo each bring back
+// exactly the instance before and after it: add, move, dependency added and removed,
+// reward, UAV count, a UAV's range, and delete with the tasks after it renumbered.
+test('every kind of edit changes the instance, and undo and redo each restore it exactly', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  await page.click('#new-drawing');
+  const box = await page.locator('#map').boundingBox();
+  const at = (x, y) => [box.x + (24 + x * 712) * (box.width / 760), box.y + (736 - y * 712) * (box.height / 760)];
+  // The instance as the page keeps it (what a reload or Save instance would give).
+  const current = () => page.evaluate(() => JSON.parse(localStorage.getItem('c2t.work.v1')).instance);
+  const status = async (pattern) => page.waitForFunction((source) => new RegExp(source).test(document.getElementById('status').textContent), pattern.source);
+  const near = (actual, expected, what) => assert.ok(Math.abs(actual[0] - expected[0]) < 0.01 && Math.abs(actual[1] - expected[1]) < 0.01, `${what}: ${actual} against ${expected}`);
+  // Runs an edit, checks the result, then undoes it (the instance before, exactly) and redoes it (the instance after, exactly).
+  const step = async (name, edit, check) => {
+    const before = await current();
+    await edit();
+    const after = await current();
+    assert.notDeepEqual(after, before, `${name}: the instance changed`);
+    check(after, before);
+    await page.click('#undo');
+    await status(/Undone/);
+    assert.deepEqual(await current(), before, `${name}: undo restores the instance before it`);
+    await page.click('#redo');
+    await status(/Redone/);
+    assert.deepEqual(await current(), after, `${name}: redo restores the instance after it`);
+  };
+  const drag = async (from, to, shift = false) => {
+    if (shift) await page.keyboard.down('Shift');
+    await page.mouse.move(...at(...from));
+    await page.mouse.down();
+    await page.mouse.move(...at(...to), { steps: 5 });
+    await page.mouse.up();
+    if (shift) await page.keyboard.up('Shift');
+  };
+  const select = async (x, y) => {
+    await page.mouse.click(...at(x, y));
+    await page.waitForSelector('#reward-label:not([hidden])');
+  };
+  const field = async (selector, value) => {
+    // As a person leaves a field: the browser's own change event, once.
+    await page.fill(selector, String(value));
+    await page.locator(selector).blur();
+  };
+
+  const spots = [[0.2, 0.8], [0.8, 0.8], [0.5, 0.3]];
+  for (const [k, spot] of spots.entries()) {
+    await step(`add task ${k + 1}`, async () => {
+      await page.mouse.click(...at(...spot));
+      await status(new RegExp(`Added task ${k + 1}\\.`));
+    }, (after, before) => {
+      assert.equal(after.tasks.length, before.tasks.length + 1);
+      near(after.tasks[k].pos, spot, `task ${k + 1}`);
+      assert.equal(after.tasks[k].reward, 1);
+      assert.deepEqual(after.tasks.slice(0, k), before.tasks);
+    });
+  }
+  await step('move task 3', async () => {
+    await drag([0.5, 0.3], [0.6, 0.4]);
+    await status(/Moved task 3/);
+  }, (after, before) => {
+    near(after.tasks[2].pos, [0.6, 0.4], 'task 3');
+    assert.deepEqual(after.tasks.slice(0, 2), before.tasks.slice(0, 2));
+  });
+  await step('move the base', async () => {
+    await drag([0.5, 0.5], [0.45, 0.1]);
+    await status(/Moved the base/);
+  }, (after, before) => {
+    near(after.base, [0.45, 0.1], 'the base');
+    assert.deepEqual(after.tasks, before.tasks);
+  });
+  await step('add dependency 1 -> 2', async () => {
+    await drag([0.2, 0.8], [0.8, 0.8], true);
+    await status(/Task 2 now needs task 1 first/);
+  }, (after) => assert.deepEqual(after.dependencies, [[1, 2]]));
+  await step('add dependency 2 -> 3', async () => {
+    await drag([0.8, 0.8], [0.6, 0.4], true);
+    await status(/Task 3 now needs task 2 first/);
+  }, (after) => assert.deepEqual(after.dependencies, [[1, 2], [2, 3]]));
+  await step('remove dependency 1 -> 2', async () => {
+    await drag([0.2, 0.8], [0.8, 0.8], true);
+    await status(/Removed the dependency 1 → 2/);
+  }, (after) => assert.deepEqual(after.dependencies, [[2, 3]]));
+  await step('reward of task 2', async () => {
+    await select(0.8, 0.8);
+    await field('#reward', 2.5);
+    await status(/Task 2 now has reward 2\.5/);
+  }, (after, before) => {
+    assert.equal(after.tasks[1].reward, 2.5);
+    assert.deepEqual({ ...after, tasks: [] }, { ...before, tasks: [] });
+  });
+  await step('UAV count', async () => {
+    await field('#uav-count', 3);
+    await status(/The team now has 3 UAVs/);
+  }, (after, before) => assert.deepEqual(after.uavs, [...before.uavs, before.uavs.at(-1)]));
+  await step('range of UAV 1', async () => {
+    await field('#uav-ranges input[data-uav="1"]', 1.25);
+    await status(/UAV 1 now has range 1\.25/);
+  }, (after, before) => assert.deepEqual(after.uavs.map((u) => u.range), [before.uavs[0].range, 1.25, before.uavs[2].range]));
+  await step('delete task 1', async () => {
+    await select(0.2, 0.8);
+    await page.click('#delete-task');
+    await status(/Deleted task 1\./);
+  }, (after, before) => {
+    // Tasks 2 and 3 become 1 and 2, and so does the dependency between them.
+    assert.deepEqual(after.tasks, before.tasks.slice(1));
+    assert.deepEqual(after.dependencies, [[1, 2]]);
+  });
+  assert.match(await page.textContent('#instance-summary'), /drawn: 2 tasks, 1 dependencies, 3 UAVs/);
+  assert.deepEqual(page.errors, []);
+});
+
 // Share carries the work itself: a drawn instance and its plan at a round reach a fresh
 // browser through the link; a damaged link says so and changes nothing.
 test('Share gives a link that opens the drawn instance and its plan at the round shown', async () => {
