@@ -53,6 +53,20 @@ pub struct KeyValues {
     values: Tensor<4>,
 }
 
+impl KeyValues {
+    /// Each batch element `times` times in a row: element `b` becomes elements
+    /// `b * times .. (b + 1) * times`.
+    pub fn repeat_each(&self, times: usize) -> Self {
+        KeyValues { keys: repeat_each(self.keys.clone(), times), values: repeat_each(self.values.clone(), times) }
+    }
+}
+
+/// `[batch, heads, source, d_head]` with each batch element `times` times in a row.
+fn repeat_each(x: Tensor<4>, times: usize) -> Tensor<4> {
+    let [batch, heads, source, d_head] = x.dims();
+    x.reshape([batch, 1, heads * source * d_head]).repeat_dim(1, times).reshape([batch * times, heads, source, d_head])
+}
+
 /// What one attention call returns.
 #[derive(Debug, Clone)]
 pub struct AttentionOutput {

@@ -250,6 +250,27 @@ pub struct EncodedNodes {
     pha_keys: Option<Tensor<3>>,
 }
 
+impl EncodedNodes {
+    /// Each instance `times` times in a row: instance `b` becomes `b * times .. (b + 1) *
+    /// times`, so that several rounds of one episode can be decoded side by side.
+    pub fn repeat_each(&self, times: usize) -> Self {
+        let [batch, nodes, d] = self.nodes.dims();
+        let repeat =
+            |x: Tensor<3>| x.reshape([batch, 1, nodes * d]).repeat_dim(1, times).reshape([batch * times, nodes, d]);
+        EncodedNodes {
+            nodes: repeat(self.nodes.clone()),
+            padding: self
+                .padding
+                .clone()
+                .reshape([batch, 1, nodes])
+                .repeat_dim(1, times)
+                .reshape([batch * times, nodes]),
+            cross: self.cross.repeat_each(times),
+            pha_keys: self.pha_keys.clone().map(repeat),
+        }
+    }
+}
+
 /// The decoder's inputs for one round.
 #[derive(Debug, Clone)]
 pub struct RoundInputs {
@@ -313,6 +334,20 @@ impl Decoder {
             _ if self.frozen_statistics => running_norm(&self.uav_norm, x),
             _ => batch_norm_features(&self.uav_norm, x),
         }
+    }
+
+    /// The embedding width `d_h`.
+    pub fn d_model(&self) -> usize {
+        self.d_model
+    }
+
+    /// Whether every round is normalized alike, whatever else the batch holds: at
+    /// inference, or in training with frozen statistics, and without per-round statistics.
+    /// Then the rounds of an episode whose picks are known can be scored side by side, as
+    /// one batch, with the arithmetic of scoring them one after the other.
+    pub fn rounds_are_independent(&self, device: &Device) -> bool {
+        let training = device.is_autodiff() && self.uav_norm.training.is_enabled();
+        self.round_norm.is_none() && (self.frozen_statistics || !training)
     }
 
     /// Prepares the per-encoding projections.

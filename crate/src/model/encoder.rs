@@ -218,11 +218,27 @@ impl Encoder {
     pub(crate) fn set_logit_scale(&mut self, logit_scale: f64) {
         for layer in &mut self.layers {
             let factor = layer.logit_scale / logit_scale;
+            if factor == 1.0 {
+                continue;
+            }
+            // A new leaf with the rescaled values: a parameter must not carry the graph
+            // of the product, whose tape the first backward pass would consume.
+            let rescale = |logits: Tensor<1>| {
+                let (tracked, device) = (logits.is_require_grad(), logits.device());
+                let values: Vec<f32> =
+                    logits.into_data().iter::<f32>().map(|x| (f64::from(x) * factor) as f32).collect();
+                let logits = Tensor::<1>::from_data(TensorData::new(values.clone(), [values.len()]), &device);
+                if tracked {
+                    logits.require_grad()
+                } else {
+                    logits
+                }
+            };
             layer.logit_scale = logit_scale;
-            layer.beta = layer.beta.clone().map(|beta| beta.mul_scalar(factor));
+            layer.beta = layer.beta.clone().map(rescale);
             if let Some(cga) = &mut layer.cga {
                 cga.logit_scale = logit_scale;
-                cga.alpha = cga.alpha.clone().map(|alpha| alpha.mul_scalar(factor));
+                cga.alpha = cga.alpha.clone().map(rescale);
             }
         }
     }

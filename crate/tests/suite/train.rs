@@ -337,6 +337,25 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     assert_eq!(header.metadata["epochs"], "0");
     assert_eq!(header.metadata["validation_atcr"], format!("{:.3}", a["baseline_validation_atcr"].as_f64().unwrap()));
 
+    // The same network with its mixing logits stored at another scale: the starting
+    // network computes what the model computes (the same first baseline), and its epoch of
+    // several batches trains (the rescaled logits are parameters of their own).
+    let scaled = dir.join("scaled.toml");
+    std::fs::write(
+        &scaled,
+        std::fs::read_to_string(&config).unwrap().replace("[model]", "[model]\nlogit_scale = 100.0"),
+    )
+    .unwrap();
+    let fourth = dir.join("fourth");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", fourth.to_str().unwrap(), "--config", scaled.to_str().unwrap()])
+        .args(["--init", first.join("model.c2t").to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    assert_eq!(&line(&fourth)["baseline_validation_atcr"], trained, "rescaled logits compute the same network");
+
     let other = dir.join("other.toml");
     std::fs::write(&other, CONFIG.replace("variant = \"c2t-ja\"", "variant = \"am-joint\"")).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_c2t"))
