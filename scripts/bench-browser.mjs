@@ -3,9 +3,12 @@
 // the median of several plans per instance after one warm-up, over several instances.
 //
 //   node scripts/bench-browser.mjs            # needs pkg/ (scripts/build-web.sh) and c2t
+//   node scripts/bench-browser.mjs pkg-before pkg   # two builds side by side
 //
-// Prints a Markdown table. It calls the page's own module (pkg/) on the main thread,
-// without the worker, so that only planning is timed.
+// Prints a Markdown table. It calls the page's own module (pkg/, or each folder named, under
+// the repository root) on the main thread, without the worker, so that only planning is
+// timed. With several builds, each runs in a page of its own, in turn, twice over, so that a
+// noisy machine slows them alike; each row is one pass.
 import { chromium } from 'playwright-core';
 import { spawn } from 'node:child_process';
 import { homedir } from 'node:os';
@@ -25,11 +28,15 @@ const browser = await chromium.launch({
   executablePath: '/usr/bin/chromium',
   args: ['--no-sandbox', '--disable-quic', '--no-first-run', '--disable-background-networking', '--disable-component-update', '--disable-sync', ...(webgpu ? ['--enable-unsafe-webgpu'] : ['--disable-gpu'])],
 });
-try {
+const builds = process.argv.length > 2 ? process.argv.slice(2) : ['pkg'];
+const passes = builds.length > 1 ? 2 : 1;
+
+// Plans every size with one build's module in a page of its own.
+async function measure(build) {
   const page = await browser.newPage();
   await page.goto(url);
-  const rows = await page.evaluate(async ({ sizes, instances, repeats, webgpu }) => {
-    const core = await import('/pkg/c2t_web.js');
+  const rows = await page.evaluate(async ({ sizes, instances, repeats, webgpu, build }) => {
+    const core = await import(`/${build}/c2t_web.js`);
     await core.default();
     const bytes = new Uint8Array(await (await fetch('/models/cpu-pomo-lowlr-c2t-ja/model.c2t')).arrayBuffer());
     const planner = await core.Planner.load(bytes, webgpu);
@@ -52,10 +59,19 @@ try {
       rows.push({ name, backend: planner.backend, median: medians[Math.floor(medians.length / 2)], min: medians[0], max: medians[medians.length - 1] });
     }
     return rows;
-  }, { sizes, instances, repeats, webgpu });
+  }, { sizes, instances, repeats, webgpu, build });
+  await page.close();
+  return rows.map((r) => ({ ...r, build }));
+}
+
+try {
+  const rows = [];
+  for (let pass = 0; pass < passes; pass++) {
+    for (const build of builds) rows.push(...(await measure(build)));
+  }
   console.log(`Chromium ${browser.version()}, ${instances} instances (mixed, range 1.8, seeds 1000..), median of ${repeats} plans each after a warm-up`);
-  console.log('\n| instance | backend | median ms | fastest instance | slowest instance |\n|---|---|---:|---:|---:|');
-  for (const r of rows) console.log(`| ${r.name} | ${r.backend} | ${r.median.toFixed(1)} | ${r.min.toFixed(1)} | ${r.max.toFixed(1)} |`);
+  console.log('\n| build | instance | backend | median ms | fastest instance | slowest instance |\n|---|---|---|---:|---:|---:|');
+  for (const r of rows) console.log(`| ${r.build} | ${r.name} | ${r.backend} | ${r.median.toFixed(1)} | ${r.min.toFixed(1)} | ${r.max.toFixed(1)} |`);
 } finally {
   await browser.close();
   server.kill();

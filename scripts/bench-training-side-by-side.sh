@@ -8,7 +8,7 @@
 # slows both alike. Prints instances per second of each epoch (validation included) and
 # the process's peak resident memory (GNU time).
 #
-#   scripts/bench-training-side-by-side.sh OLD_C2T NEW_C2T [REPEAT]
+#   scripts/bench-training-side-by-side.sh OLD_C2T NEW_C2T [REPEAT]   (PHASES="reinforce" for one phase)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 old="$1"
@@ -39,7 +39,7 @@ printf '%s\n' 'imitation_epochs = 0' 'batch_size = 8' 'baseline = "shared"' 'sha
   > "$work/reinforce.toml"
 echo "| phase | build | run | instances per second | peak memory (MB) |"
 echo "|---|---|---|---|---|"
-for phase in imitation reinforce; do
+for phase in ${PHASES:-imitation reinforce}; do
   for run in $(seq "$repeat"); do
     for build in old new; do
       binary="$old"

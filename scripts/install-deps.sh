@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Installs what a fresh machine lacks for c2t, then checks that each tool works.
 #
-#   bash scripts/install-deps.sh serve   # what the main command needs: the wasm32 target and
-#                                        # wasm-bindgen-cli at the Cargo.lock version
+#   bash scripts/install-deps.sh serve   # what the main command needs: the wasm32 target,
+#                                        # wasm-bindgen-cli at the Cargo.lock version and
+#                                        # Debian's binaryen (wasm-opt)
 #   bash scripts/install-deps.sh         # everything (the test suite): the above, and Node.js
 #                                        # and npm, Debian's Chromium and chromium-driver,
 #                                        # cmake, a C++ compiler and libclang (HiGHS)
@@ -47,6 +48,7 @@ if ! rustup target list --installed | grep -qx wasm32-unknown-unknown; then
 fi
 
 missing=()
+command -v wasm-opt >/dev/null || missing+=(binaryen)
 if [ "$mode" = all ]; then
   command -v node >/dev/null || missing+=(nodejs)
   command -v npm >/dev/null || missing+=(npm)
@@ -95,6 +97,7 @@ check wasm32 "rustup target add wasm32-unknown-unknown" \
   bash -c 'rustup target list --installed | grep -x wasm32-unknown-unknown'
 check wasm-bindgen "cargo install wasm-bindgen-cli --version =$wanted" \
   bash -c "wasm-bindgen --version | grep -F ' $wanted'"
+check wasm-opt "apt-get install binaryen" wasm-opt --version
 if [ "$mode" = all ]; then
   check node "apt-get install nodejs" node --version
   check npm "apt-get install npm" npm --version

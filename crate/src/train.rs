@@ -32,7 +32,8 @@ use crate::mdp::EnvOptions;
 use crate::model::average::move_average;
 use crate::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use crate::model::decode::{
-    decode, decode_on_device, teacher_log_probs_after, transformed, DecodeError, Decoded, Selection, TeacherOrder,
+    decode, decode_on_device, teacher_log_probs_after, teacher_log_probs_side_by_side, transformed, DecodeError,
+    Decoded, Selection, TeacherOrder, TeacherScoring,
 };
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork, Variant};
@@ -281,6 +282,11 @@ pub struct TrainConfig {
     /// network cannot see (see [`TeacherOrder`]).
     #[serde(default)]
     pub teacher_order: TeacherOrder,
+    /// How imitation scores a teacher's rounds: `rounds`, one after the other as decoding
+    /// runs (the default), or `side-by-side`, chunks of rounds in one pass of the decoder
+    /// (see [`TeacherScoring`]; needs `[model] frozen_decoder_statistics = true`).
+    #[serde(default)]
+    pub teacher_scoring: TeacherScoring,
     /// The REINFORCE baseline: `greedy-rollout`, the paper's (a copy of the policy decodes
     /// greedily), or `shared`, a POMO-style shared baseline: every instance is sampled once
     /// on each of its first `shared_views` symmetries of the square, and each episode's
@@ -463,6 +469,15 @@ impl TrainConfig {
                 "workers ({}) must not exceed batch_size ({})",
                 config.workers, config.batch_size
             )));
+        }
+        if config.teacher_scoring == TeacherScoring::SideBySide
+            && config.policy_config()?.frozen_decoder_statistics != Some(true)
+        {
+            return Err(TrainError::Config(
+                "teacher_scoring = \"side-by-side\" needs [model] frozen_decoder_statistics = true: with batch \
+                 statistics each round is normalized by its own batch"
+                    .into(),
+            ));
         }
         if config.imitation_epochs > 0 && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
@@ -1187,8 +1202,10 @@ fn imitation_loss(
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let log_probs =
-        teacher_log_probs_after(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
+    let log_probs = match config.teacher_scoring {
+        TeacherScoring::Rounds => teacher_log_probs_after,
+        TeacherScoring::SideBySide => teacher_log_probs_side_by_side,
+    }(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
     Ok((
         log_probs.neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
@@ -1646,6 +1663,31 @@ range = 1.5
                 recorder.0
             );
         }
+    }
+
+    /// `teacher_scoring = "side-by-side"` gives the imitation loss of scoring round by
+    /// round (up to the order of the sums), and is refused without frozen statistics.
+    #[test]
+    fn imitation_scored_side_by_side_is_imitation_scored_by_rounds() {
+        let frozen = CONFIG.replace("[model]", "[model]\nfrozen_decoder_statistics = true");
+        let rounds = TrainConfig::from_toml(&frozen).unwrap();
+        let side =
+            TrainConfig::from_toml(&frozen.replace("workers = 2", "teacher_scoring = \"side-by-side\"")).unwrap();
+        assert_eq!(side.teacher_scoring, TeacherScoring::SideBySide);
+        let device = Device::flex();
+        let state = initial(&rounds, &device);
+        let policy_config = rounds.policy_config().unwrap();
+        let instances = training_batch(&rounds, 1, 0).unwrap();
+        let autodiff = device.clone().autodiff();
+        let loss = |config: &TrainConfig| -> f32 {
+            imitation_loss(config, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap().0.into_scalar()
+        };
+        let (a, b) = (loss(&rounds), loss(&side));
+        assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} against {b}");
+        let err = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_scoring = \"side-by-side\""))
+            .unwrap_err()
+            .to_string();
+        assert!(err.contains("needs [model] frozen_decoder_statistics = true"), "{err}");
     }
 
     /// The largest distance of any layer's channel weights from equal weights.

@@ -63,6 +63,11 @@ pub enum DecodeError {
     Read(String),
     #[error("the device's environment and the core's MDP disagree on when episode {0} ends")]
     Disagreement(usize),
+    #[error(
+        "rounds cannot be scored side by side: the decoder normalizes each round with that round's batch \
+         statistics (freeze them with [model] frozen_decoder_statistics = true)"
+    )]
+    RoundsDependent,
 }
 
 /// The outcome of decoding a batch.
@@ -346,14 +351,45 @@ pub fn teacher_log_probs_after(
 ) -> Result<Tensor<1>, DecodeError> {
     let rounds: Vec<Vec<Vec<(usize, usize)>>> =
         teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
-    if network.decoder.rounds_are_independent(device) {
-        let elements = ROUNDS_AT_ONCE_ELEMENTS;
-        return teacher_scores_at_once(network, config, instances, &rounds, unscored, order, elements, device);
-    }
     let picker = Picker::Teacher(&rounds, unscored, order);
     let decoded =
         block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
     Ok(decoded.log_probs)
+}
+
+/// As [`teacher_log_probs_after`], with the rounds scored side by side (see
+/// [`teacher_scores_at_once`]) rather than one after the other. Only for a decoder whose
+/// rounds are independent ([`super::decoder::Decoder::rounds_are_independent`]); otherwise
+/// an error. On this project's CPU backend it is no faster than scoring round by round and
+/// takes more memory (docs/BENCHMARKS.md); it is for devices where fewer, larger operations
+/// pay.
+pub fn teacher_log_probs_side_by_side(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    teachers: &[Trace],
+    unscored: &[usize],
+    order: TeacherOrder,
+    device: &Device,
+) -> Result<Tensor<1>, DecodeError> {
+    if !network.decoder.rounds_are_independent(device) {
+        return Err(DecodeError::RoundsDependent);
+    }
+    let rounds: Vec<Vec<Vec<(usize, usize)>>> =
+        teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
+    teacher_scores_at_once(network, config, instances, &rounds, unscored, order, ROUNDS_AT_ONCE_ELEMENTS, device)
+}
+
+/// How imitation scores a teacher's rounds.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum TeacherScoring {
+    /// One round after the other, as decoding runs ([`teacher_log_probs_after`]).
+    #[default]
+    Rounds,
+    /// Chunks of rounds in one pass of the decoder ([`teacher_log_probs_side_by_side`]);
+    /// needs the decoder's statistics frozen.
+    SideBySide,
 }
 
 /// Elements (batch × UAVs × nodes × width) of the largest tensor one side-by-side pass of
