@@ -40,6 +40,10 @@ async function measure(build) {
     await core.default();
     const bytes = new Uint8Array(await (await fetch('/models/cpu-pomo-lowlr-c2t-ja/model.c2t')).arrayBuffer());
     const planner = await core.Planner.load(bytes, webgpu);
+    // Warm-up: the browser compiles a large module with its baseline compiler first and
+    // optimizes it in the background; plan until that is done rather than time the first.
+    const warm = core.generate('mixed', 200, 6, 1.8, 999);
+    for (let k = 0; k < 5; k++) await planner.plan(warm, {});
     const rows = [];
     for (const [name, tasks, uavs] of sizes) {
       const medians = [];

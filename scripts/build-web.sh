@@ -1,16 +1,20 @@
 #!/usr/bin/env bash
 # Builds the browser planner: the c2t-web crate to wasm (release), then wasm-bindgen
-# (`--target web`) into pkg/, which index.html and web/*.js import, and binaryen's wasm-opt
-# over the result. The wasm uses SIMD (simd128, set for every wasm32 build in
+# (`--target web`) into pkg/, which index.html and web/*.js import, with binaryen's wasm-opt
+# in between. The wasm uses SIMD (simd128, set for every wasm32 build in
 # .cargo/config.toml; every current browser has it). A cold build compiles burn with its
 # flex and WebGPU backends for wasm32 (about 20 minutes on two cores).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
 cargo build --release --locked --target wasm32-unknown-unknown -p c2t-web
-wasm-bindgen --target web --no-typescript --remove-name-section --out-dir pkg "$CARGO_TARGET_DIR/wasm32-unknown-unknown/release/c2t_web.wasm"
-# The features rustc's wasm32 target emits, and SIMD; -O3 for speed.
-wasm-opt -O3 --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext \
+# wasm-opt runs on cargo's output, before wasm-bindgen: run after it, Debian's binaryen (108)
+# rewrites the function table that wasm-bindgen's glue fills, and the module no longer
+# instantiates. The features are the ones rustc's wasm32 target emits, and SIMD; -O3 for speed.
+optimized="$(mktemp -d)"
+trap 'rm -rf "$optimized"' EXIT
+wasm-opt -O3 --strip-debug --enable-simd --enable-bulk-memory --enable-nontrapping-float-to-int --enable-sign-ext \
   --enable-mutable-globals --enable-reference-types --enable-multivalue \
-  pkg/c2t_web_bg.wasm -o pkg/c2t_web_bg.wasm
+  "$CARGO_TARGET_DIR/wasm32-unknown-unknown/release/c2t_web.wasm" -o "$optimized/c2t_web.wasm"
+wasm-bindgen --target web --no-typescript --remove-name-section --out-dir pkg "$optimized/c2t_web.wasm"
 ls -l pkg/c2t_web_bg.wasm

@@ -18,7 +18,7 @@ const DEFAULT_SETUP = { preset: 'T50U3', structure: 'mixed', tasks: 50, uavs: 3,
 let work = { instance: null, plans: [], shown: -1, compare: -1 };
 const history = new edit.History();
 // What is on screen, not part of the work.
-const screen = { t: 0, playing: false, selected: null, labels: false, pick: 0, layer: -1, drag: null, preview: null };
+const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null };
 let mapView;
 let models = [];
 let presets = [];
@@ -451,7 +451,15 @@ function onPointerDown(event) {
 
 function onPointerMove(event) {
   const drag = screen.drag;
-  if (!drag) return;
+  if (!drag) {
+    if (!work.instance) return;
+    const node = mapView.nodeAt(work.instance, mapView.toMap(event));
+    if (node !== screen.hover) {
+      screen.hover = node;
+      renderWhy();
+    }
+    return;
+  }
   const point = mapView.toMap(event);
   if (drag.kind === 'link') drag.to = point;
   else {
@@ -589,7 +597,75 @@ function renderPlayback() {
       .join('');
   } else bars.innerHTML = '';
   renderRoundView();
+  renderWhy();
   drawMap();
+}
+
+// ---------------------------------------------------------------- why (a task at a round)
+
+// The core's statuses of every task before the round after the one shown, for the shown
+// plan; computed once per plan and round.
+let whyCache = { entry: null, round: -1, statuses: null };
+
+function statusesAt(entry, round) {
+  if (whyCache.entry !== entry || whyCache.round !== round) {
+    whyCache = { entry, round, statuses: core.explainRound(work.instance, entry.result.plan, round) };
+  }
+  return whyCache.statuses;
+}
+
+const list = (items) => (items.length <= 1 ? String(items[0]) : `${items.slice(0, -1).join(', ')} and ${items[items.length - 1]}`);
+
+function reasonText(reason) {
+  switch (reason.reason) {
+    case 'locked':
+      return `it needs task${reason.missing.length > 1 ? 's' : ''} ${list(reason.missing)} done first`;
+    case 'out_of_range':
+      return `UAV ${reason.uav} would need ${reason.needed.toFixed(3)} of range to fly there and home, and has ${reason.remaining.toFixed(3)} left`;
+    case 'returned':
+      return `UAV ${reason.uav} is back at the base`;
+    case 'unknown':
+      return 'the team has not seen it yet';
+    default:
+      return reason.reason.replaceAll('_', ' ');
+  }
+}
+
+// One sentence on why the task is or is not taken in the round after the one shown.
+function whyText(task, status, round) {
+  switch (status.state) {
+    case 'done':
+      return `Task ${task} was done by UAV ${status.uav} in round ${status.round}.`;
+    case 'taken':
+      return `Task ${task} is taken by UAV ${status.uav} in round ${round}.`;
+    case 'open':
+      return `Task ${task} is open to UAV ${list(status.uavs)} in round ${round}, and the plan takes it with none of them.`;
+    default: {
+      const returned = status.reasons.filter((r) => r.reason === 'returned');
+      const reasons = returned.length === status.reasons.length ? ['every UAV is back at the base'] : status.reasons.filter((r) => r.reason !== 'returned').map(reasonText);
+      return `Task ${task} cannot be taken in round ${round}: ${reasons.join('; ')}.`;
+    }
+  }
+}
+
+function renderWhy() {
+  const line = $('why');
+  const entry = shownPlan();
+  const task = screen.hover || screen.selected;
+  if (!entry || !work.instance || editing()) {
+    line.textContent = '';
+    return;
+  }
+  if (!task) {
+    line.textContent = 'Point at a task (or tap it) to see why it is or is not taken.';
+    return;
+  }
+  const round = Math.floor(screen.t + 1e-9) + 1;
+  try {
+    line.textContent = whyText(task, statusesAt(entry, round)[task - 1], round);
+  } catch (error) {
+    line.textContent = `No explanation: ${errorText(error)}`;
+  }
 }
 
 function renderRoundView() {
@@ -777,6 +853,10 @@ function wire() {
   const canvas = $('map');
   canvas.addEventListener('pointerdown', onPointerDown);
   canvas.addEventListener('pointermove', onPointerMove);
+  canvas.addEventListener('pointerleave', () => {
+    screen.hover = null;
+    renderWhy();
+  });
   canvas.addEventListener('pointerup', onPointerUp);
   canvas.addEventListener('pointercancel', () => {
     screen.drag = null;

@@ -15,6 +15,7 @@
 pub mod bench;
 pub mod causal;
 pub mod exact;
+pub mod explain;
 pub mod generator;
 pub mod instance;
 mod json;

@@ -204,6 +204,18 @@ test('draw by hand, refuse a cycle, open a bad file, and find the work after a r
   const summary = await planWith(page, 'greedy');
   assert.match(summary, /ATCR 100\.00%, 3 of 3 tasks/);
 
+  // Why: out of edit mode, pointing at a task says what holds it at the round shown.
+  await page.uncheck('#edit-mode');
+  await page.keyboard.press('Home');
+  await page.mouse.move(...at(0.7, 0.7));
+  await page.waitForFunction(() => /^Task 2 cannot be taken in round 1: it needs task 1 done first\.$/.test(document.getElementById('why').textContent));
+  await page.keyboard.press('End');
+  await page.mouse.move(...at(0.7, 0.72));
+  await page.waitForFunction(() => /^Task 2 was done by UAV \d in round \d\.$/.test(document.getElementById('why').textContent));
+  await page.mouse.move(box.x + 2, box.y + 2);
+  await page.waitForFunction(() => /^Point at a task/.test(document.getElementById('why').textContent));
+  await page.check('#edit-mode');
+
   // A bad file: a clear message, and the drawing stays.
   const bad = join(scratch, 'bad.json');
   writeFileSync(bad, '{"format": "c2t-instance/1", "base": ');

@@ -172,6 +172,18 @@ fn planned(
 /// Reads a `c2t-plan/1` or `c2t-trace/1` file for an instance, checks it with the
 /// validator, and returns `{plan, trace, report}`. A plan that breaks a rule is refused
 /// with every violation listed.
+/// Every task's status before round `round` (from 1; the plan's rounds plus one is the
+/// state after it) of a plan for an instance, with full information: what
+/// `c2t::explain::task_statuses` says, entry `j - 1` for task `j`, each an object with a
+/// `state` of `done` (`uav`, `round`), `taken` (`uav`), `open` (`uavs`) or `held`
+/// (`reasons`, each with the MDP's `reason`: `locked`, `out_of_range`, `returned`, ...).
+#[wasm_bindgen(js_name = explainRound)]
+pub fn explain_round(instance: JsValue, plan: JsValue, round: usize) -> Result<JsValue, JsError> {
+    let instance = instance_from_js(instance)?;
+    let plan = plan_from_js(plan)?;
+    to_js(&c2t::explain::task_statuses(&instance, &plan, EnvOptions::default(), round).map_err(error)?)
+}
+
 #[wasm_bindgen(js_name = importPlan)]
 pub fn import_plan(instance: JsValue, text: &str) -> Result<JsValue, JsError> {
     let instance = instance_from_js(instance)?;
