@@ -19,7 +19,21 @@ function bars(labels, values, { max = Math.max(1e-9, ...values), width = 220, fi
   return `<svg class="bars" width="${width}" height="${values.length * row}" role="img">${items.join('')}</svg>`;
 }
 
-// Per encoder layer: the CGA channel weights softmax(alpha) and the MHA/CGA mix softmax(beta).
+// Each channel's share of a layer's fused CGA message: its weight times the mean norm of
+// its message over the tasks, as fractions of their sum. A channel's weight alone says
+// little, since its own projection can scale its message as well (docs/TRAINING.md).
+function channelShares(layer) {
+  const contributions = layer.message_norms.map((norms, c) => {
+    const tasks = norms.slice(1);
+    const mean = tasks.length > 0 ? tasks.reduce((a, b) => a + b, 0) / tasks.length : 0;
+    return layer.channel_weights[c] * mean;
+  });
+  const total = contributions.reduce((a, b) => a + b, 0);
+  return contributions.map((v) => (total > 0 ? v / total : 0));
+}
+
+// Per encoder layer: the MHA/CGA mix softmax(beta), the CGA channel weights softmax(alpha),
+// and each channel's share of the fused message.
 export function renderLayers(container, inspection) {
   if (inspection.channels.length === 0) {
     container.innerHTML = '<p class="note">This model has no Causal-Graph Attention branch (MHA only), so there are no channel weights or mix to show.</p>';
@@ -30,7 +44,10 @@ export function renderLayers(container, inspection) {
       + `<div class="mix" title="softmax(beta): MHA ${layer.mix[0].toFixed(3)}, CGA ${layer.mix[1].toFixed(3)}">`
       + `<span style="width:${(100 * layer.mix[0]).toFixed(1)}%">MHA ${(100 * layer.mix[0]).toFixed(0)}%</span>`
       + `<span style="width:${(100 * layer.mix[1]).toFixed(1)}%">CGA ${(100 * layer.mix[1]).toFixed(0)}%</span></div>`
+      + '<p class="caption">Channel weights softmax(alpha):</p>'
       + bars(inspection.channels, layer.channel_weights, { max: 1 })
+      + '<p class="caption">Share of the fused message (weight × mean message norm over the tasks):</p>'
+      + bars(inspection.channels, channelShares(layer), { max: 1, fill: '#6a9c52' })
       + '</figure>')
     .join('');
 }
@@ -43,8 +60,8 @@ export function renderNode(container, inspection, layerIndex, node, top = 3) {
   const name = node === 0 ? 'the base' : `task ${node}`;
   let html = `<h4>${name}, layer ${layerIndex + 1}</h4>`;
   if (layer.message_norms.length > 0) {
-    html += '<p class="caption">CGA message strength per channel (norm of the message this node receives):</p>';
-    html += bars(inspection.channels, layer.message_norms.map((channel) => channel[node]), { fill: '#6a9c52' });
+    html += '<p class="caption">CGA message per channel, as it enters the fused message (channel weight × norm of the message this node receives):</p>';
+    html += bars(inspection.channels, layer.message_norms.map((channel, c) => layer.channel_weights[c] * channel[node]), { fill: '#6a9c52' });
   }
   const strongest = new Map();
   const heads = layer.attention.map((head, h) => {

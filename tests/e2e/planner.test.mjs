@@ -210,9 +210,10 @@ test('draw by hand, refuse a cycle, open a bad file, and find the work after a r
   await page.mouse.move(...at(0.7, 0.7));
   await page.waitForFunction(() => /^Task 2 cannot be taken in round 1: it needs task 1 done first\.$/.test(document.getElementById('why').textContent));
   await page.keyboard.press('End');
-  await page.mouse.move(...at(0.7, 0.72));
+  await page.mouse.move(...at(0.705, 0.7));
   await page.waitForFunction(() => /^Task 2 was done by UAV \d in round \d\.$/.test(document.getElementById('why').textContent));
-  await page.mouse.move(box.x + 2, box.y + 2);
+  // Off the tasks, with nothing selected (a click on an empty spot clears the selection).
+  await page.mouse.click(box.x + 2, box.y + 2);
   await page.waitForFunction(() => /^Point at a task/.test(document.getElementById('why').textContent));
   await page.check('#edit-mode');
 
