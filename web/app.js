@@ -328,6 +328,12 @@ function showProgress(p) {
   }
 }
 
+// The model's inspection (attention of every layer and head between every pair of nodes,
+// and every round's probabilities) grows with the square of the tasks: 145 MB as JSON at 500
+// tasks, and at 5,000 tasks it took the worker past wasm's 4 GB, where the plan alone takes
+// 50 s and little memory. So it is asked for only up to this many tasks.
+const INSPECTION_TASK_LIMIT = 300;
+
 async function plan() {
   if (!work.instance || planning) return;
   const instance = work.instance;
@@ -339,7 +345,8 @@ async function plan() {
     const samples = sample ? Number($('samples').value) : 0;
     if (sample && !(Number.isInteger(samples) && samples >= 1)) return say('N must be a whole number of at least 1.', 'error');
     const symmetries = $('symmetries').checked;
-    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, inspect: true } };
+    const inspect = instance.tasks.length <= INSPECTION_TASK_LIMIT;
+    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, inspect } };
     label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
   } else if (choice.kind === 'search') {
     const seconds = Number($('time-limit').value);
@@ -748,9 +755,12 @@ function renderAttention() {
   $('attention').hidden = Boolean(inspection);
   $('attention-detail').hidden = !inspection;
   if (!inspection) {
-    $('attention').innerHTML = shownPlan()?.solver === 'model'
-      ? '<p class="note">The attention of this plan was not kept (it is not stored across reloads when the browser\'s storage is short); plan again to see it.</p>'
-      : '<p class="note">Plan with a model to see its attention.</p>';
+    const tasks = work.instance?.tasks.length ?? 0;
+    $('attention').innerHTML = shownPlan()?.solver !== 'model'
+      ? '<p class="note">Plan with a model to see its attention.</p>'
+      : tasks > INSPECTION_TASK_LIMIT
+        ? `<p class="note">The attention views are computed for instances of up to ${INSPECTION_TASK_LIMIT} tasks: they grow with the square of the tasks, and this instance has ${tasks}. The plan itself has no such limit.</p>`
+        : '<p class="note">The attention of this plan was not kept (it is not stored across reloads when the browser\'s storage is short); plan again to see it.</p>';
     return;
   }
   const select = $('layer');

@@ -160,6 +160,16 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   await page.check('#results input[name=compare][value="0"]');
   await page.waitForFunction(() => /^Greedy: .* Compared with C2T-JA: [+-]\d+\.\d\d points ATCR/.test(document.getElementById('result-summary').textContent));
   await page.screenshot({ path: join(artifacts, 'planner-compare.png') });
+
+  // Above the inspection's size limit the model still plans, and the attention panel says
+  // why it has nothing to show.
+  await page.selectOption('#preset', '');
+  await page.fill('#tasks', '400');
+  await page.fill('#uavs', '8');
+  await page.click('#generate');
+  await page.waitForFunction(() => /: 400 tasks/.test(document.getElementById('instance-summary').textContent));
+  assert.match(await planWith(page, 'model:c2t-ja'), /^C2T-JA: ATCR \d+\.\d\d%/);
+  assert.match(await page.textContent('#attention'), /computed for instances of up to 300 tasks: .* this instance has 400\. The plan itself has no such limit\./);
   assert.deepEqual(page.errors, []);
 });
 
