@@ -349,12 +349,16 @@ pub fn teacher_log_probs_after(
     order: TeacherOrder,
     device: &Device,
 ) -> Result<Tensor<1>, DecodeError> {
-    let rounds: Vec<Vec<Vec<(usize, usize)>>> =
-        teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
+    let rounds = teacher_rounds(teachers);
     let picker = Picker::Teacher(&rounds, unscored, order);
     let decoded =
         block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
     Ok(decoded.log_probs)
+}
+
+/// Each teacher's rounds as their `(uav, node)` pairs, in the order the trace lists them.
+fn teacher_rounds(teachers: &[Trace]) -> Vec<Vec<Vec<(usize, usize)>>> {
+    teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect()
 }
 
 /// As [`teacher_log_probs_after`], with the rounds scored side by side (see
@@ -375,8 +379,7 @@ pub fn teacher_log_probs_side_by_side(
     if !network.decoder.rounds_are_independent(device) {
         return Err(DecodeError::RoundsDependent);
     }
-    let rounds: Vec<Vec<Vec<(usize, usize)>>> =
-        teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect();
+    let rounds = teacher_rounds(teachers);
     teacher_scores_at_once(network, config, instances, &rounds, unscored, order, ROUNDS_AT_ONCE_ELEMENTS, device)
 }
 
