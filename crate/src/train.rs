@@ -432,7 +432,7 @@ impl TrainConfig {
     /// Parses a TOML training configuration and checks it.
     pub fn from_toml(text: &str) -> Result<Self, TrainError> {
         let config: TrainConfig = toml::from_str(text).map_err(|e| TrainError::Config(e.to_string()))?;
-        config.policy_config()?;
+        let policy_config = config.policy_config()?;
         // Each data spec must be something the generator accepts; checked once here rather
         // than on every batch.
         for (i, sampler) in config.generators()?.iter().enumerate() {
@@ -470,8 +470,7 @@ impl TrainConfig {
                 config.workers, config.batch_size
             )));
         }
-        if config.teacher_scoring == TeacherScoring::SideBySide
-            && config.policy_config()?.frozen_decoder_statistics != Some(true)
+        if config.teacher_scoring == TeacherScoring::SideBySide && policy_config.frozen_decoder_statistics != Some(true)
         {
             return Err(TrainError::Config(
                 "teacher_scoring = \"side-by-side\" needs [model] frozen_decoder_statistics = true: with batch \
@@ -1376,17 +1375,6 @@ range = 1.5
     /// Points of validation ATCR the learning test asks for over the untrained network.
     const LEARNING_MARGIN: f64 = 5.0;
 
-    /// Collects every gradient as plain numbers, by parameter.
-    struct Collect<'a>(&'a GradientsParams, Vec<Vec<f32>>);
-
-    impl ModuleVisitor for Collect<'_> {
-        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-            if let Some(grad) = self.0.get::<D>(param.id) {
-                self.1.push(grad.into_data().try_to_vec::<f32>().unwrap());
-            }
-        }
-    }
-
     /// Two workers on their threads give exactly the loss, rates and gradients of the two
     /// shares computed one after the other on this thread and summed in order, for both
     /// phases; and a gradient reaches every parameter that a one-worker step reaches.
@@ -1419,19 +1407,16 @@ range = 1.5
             assert_eq!(baseline_rates, [a.3.clone(), b.3.clone()].concat());
             let mut sum = GradSum { parts: vec![a.1, b.1], sum: GradientsParams::new() };
             state.policy.visit(&mut sum);
-            let mut expected = Collect(&sum.sum, Vec::new());
-            state.policy.visit(&mut expected);
-            let mut got = Collect(&grads, Vec::new());
-            state.policy.visit(&mut got);
-            assert_eq!(got.1, expected.1, "imitation {imitation}");
+            let expected = crate::model::gradients(&state.policy, &sum.sum);
+            let got = crate::model::gradients(&state.policy, &grads);
+            assert_eq!(got, expected, "imitation {imitation}");
 
             let single = TrainConfig { workers: 1, ..(*config).clone() };
             let one = BatchStep { config: &single, ..step };
             let (_, one_grads, _, _) = one.run(&state.policy.valid().train(), &instances).unwrap();
-            let mut reached = Collect(&one_grads, Vec::new());
-            state.policy.visit(&mut reached);
-            assert_eq!(reached.1.len(), got.1.len());
-            assert!(!got.1.is_empty());
+            let reached = crate::model::gradients(&state.policy, &one_grads);
+            assert_eq!(reached.len(), got.len());
+            assert!(!got.is_empty());
         }
         assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7"))
             .unwrap_err()

@@ -1010,21 +1010,10 @@ pub async fn plan_async(
 mod tests {
     use super::*;
     use crate::generator::{generate, GeneratorConfig, Structure};
+    use crate::model::gradients;
     use crate::model::Variant;
     use crate::policy::{rollout, GreedyPolicy};
-    use burn::module::{Module, ModuleVisitor, Param};
     use burn::optim::GradientsParams;
-
-    /// Every parameter's gradient, flattened, in visiting order.
-    struct Gradients<'a>(&'a GradientsParams, Vec<f32>);
-
-    impl ModuleVisitor for Gradients<'_> {
-        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
-            if let Some(grad) = self.0.get::<D>(param.id) {
-                self.1.extend(grad.into_data().try_to_vec::<f32>().unwrap());
-            }
-        }
-    }
 
     fn close(a: &[f32], b: &[f32], tolerance: f32) -> bool {
         a.len() == b.len() && a.iter().zip(b).all(|(x, y)| (x - y).abs() <= tolerance * x.abs().max(y.abs()).max(1.0))
@@ -1051,19 +1040,13 @@ mod tests {
             })
             .collect();
         let refs: Vec<&Instance> = instances.iter().collect();
-        let teacher: Vec<Vec<Vec<(usize, usize)>>> = instances
-            .iter()
-            .map(|i| {
-                let trace = rollout(i, EnvOptions::default(), &mut GreedyPolicy).unwrap().trace;
-                trace.rounds.iter().map(|r| r.assignments.clone()).collect()
-            })
-            .collect();
+        let traces: Vec<Trace> =
+            instances.iter().map(|i| rollout(i, EnvOptions::default(), &mut GreedyPolicy).unwrap().trace).collect();
+        let teacher = teacher_rounds(&traces);
         let scores = |log_probs: Tensor<1>| {
             let values = log_probs.clone().into_data().try_to_vec::<f32>().unwrap();
-            let mut gradients =
-                Gradients(&GradientsParams::from_grads(log_probs.sum().backward(), &network), Vec::new());
-            network.visit(&mut gradients);
-            (values, gradients.1)
+            let grads = GradientsParams::from_grads(log_probs.sum().backward(), &network);
+            (values, gradients(&network, &grads).concat())
         };
         for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
             for unscored in [vec![0, 0, 0], vec![1, 0, 2]] {

@@ -204,3 +204,21 @@ impl PolicyNetwork {
         self.decoder.forward(encoded, inputs)
     }
 }
+
+/// Every gradient `grads` holds for `network`'s float parameters, as plain numbers, one
+/// entry per parameter a gradient reached, in visiting order.
+#[cfg(test)]
+pub(crate) fn gradients(network: &PolicyNetwork, grads: &burn::optim::GradientsParams) -> Vec<Vec<f32>> {
+    use burn::module::{Module, ModuleVisitor, Param};
+    struct Collect<'a>(&'a burn::optim::GradientsParams, Vec<Vec<f32>>);
+    impl ModuleVisitor for Collect<'_> {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            if let Some(grad) = self.0.get::<D>(param.id) {
+                self.1.push(grad.into_data().try_to_vec::<f32>().unwrap());
+            }
+        }
+    }
+    let mut collect = Collect(grads, Vec::new());
+    network.visit(&mut collect);
+    collect.1
+}
