@@ -823,6 +823,16 @@ pub fn initial_state_from(
             // the starting network computes what the model computes.
             header.config.logit_scale = policy_config.logit_scale;
             network.encoder.set_logit_scale(policy_config.logit_scale.unwrap_or(1.0));
+            // A model without the distance prior may start a run that has one: the prior
+            // starts from its initial weights on top of the model's logits.
+            let wants_prior = policy_config.distance_prior.unwrap_or(false);
+            if wants_prior && network.decoder.distance_prior().is_none() {
+                header.config.distance_prior = policy_config.distance_prior;
+                network.decoder.set_distance_prior(Some(crate::model::decoder::DISTANCE_PRIOR_INITIAL), &training);
+            }
+            if header.config.distance_prior.unwrap_or(false) == wants_prior {
+                header.config.distance_prior = policy_config.distance_prior;
+            }
             if header.config != policy_config {
                 return Err(TrainError::Config(format!(
                     "the starting model is a different network than the config's: {:?} against {:?}",

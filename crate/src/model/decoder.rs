@@ -2,7 +2,7 @@
 //! Attention, self-attention across UAVs, cross-attention to the nodes, and the clipped
 //! compatibility logits of equation (14).
 
-use burn::module::RunningState;
+use burn::module::{Param, RunningState};
 use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
@@ -128,6 +128,71 @@ pub struct DecoderConfig {
     /// BatchNorm.
     #[config(default = false)]
     pub frozen_statistics: bool,
+    /// Whether the compatibility logits get the learned distance bias of
+    /// [`DistancePrior`] (beyond the paper). Default false: the paper's logits.
+    #[config(default = false)]
+    pub distance_prior: bool,
+}
+
+/// How far the stored weights of a [`DistancePrior`] are scaled: Adam moves a parameter
+/// by about the learning rate per step, and a weight of this prior must travel by several
+/// units, where a weight matrix's entries are of the order of 0.1.
+pub const DISTANCE_PRIOR_SCALE: f64 = 100.0;
+
+/// The weights a fresh [`DistancePrior`] starts from: the leg's length and the share of
+/// the remaining range, both penalized. They rank the tasks nearest first when the network's
+/// own compatibilities are equal, and a trained network adds its preferences on top.
+pub const DISTANCE_PRIOR_INITIAL: [f32; 2] = [8.0, 2.0];
+
+/// A learned bias on the compatibility logits from each UAV's distances (beyond the
+/// paper): `-(w_leg · d(u, j) + w_range · (d(u, j) + d(j, base)) / remaining(u))`, where
+/// `d(u, j)` is the leg from the UAV's position to node `j`. The network's attention must
+/// otherwise recover distances from coordinates embedded linearly, which it does poorly on
+/// layouts unlike its training data; with the bias, nearness is given and the network
+/// learns what to prefer beyond it. The two weights are stored divided by
+/// [`DISTANCE_PRIOR_SCALE`].
+#[derive(Module, Debug)]
+pub struct DistancePrior {
+    weights: Param<Tensor<1>>,
+}
+
+impl DistancePrior {
+    /// A prior with the given weights `[w_leg, w_range]`.
+    pub fn new(weights: [f32; 2], device: &Device) -> Self {
+        let stored = weights.map(|w| w / DISTANCE_PRIOR_SCALE as f32);
+        Self { weights: Param::from_tensor(Tensor::from_data(TensorData::new(stored.to_vec(), [2]), device)) }
+    }
+
+    /// The weights `[w_leg, w_range]` as they act on the logits.
+    pub fn weights(&self) -> Tensor<1> {
+        self.weights.val().mul_scalar(DISTANCE_PRIOR_SCALE)
+    }
+
+    /// # Shapes
+    /// - positions: `[batch, nodes, 2]`, the nodes' coordinates
+    /// - to_base: `[batch, nodes]`, each node's distance to the base
+    /// - uav_state: `[batch, uavs, 3]`, x, y and remaining range
+    /// - output: the bias `[batch, uavs, nodes]`
+    pub fn forward(&self, positions: Tensor<3>, to_base: Tensor<2>, uav_state: Tensor<3>) -> Tensor<3> {
+        let [batch, nodes, _] = positions.dims();
+        let [_, uavs, _] = uav_state.dims();
+        let here = uav_state.clone().slice([0..batch, 0..uavs, 0..2]).reshape([batch, uavs, 1, 2]);
+        // A remaining range of zero only occurs where nothing but the base is feasible; the
+        // floor keeps the masked entries finite.
+        let remaining = uav_state.slice([0..batch, 0..uavs, 2..3]).clamp_min(1e-3);
+        let leg = here
+            .sub(positions.reshape([batch, 1, nodes, 2]))
+            .powi_scalar(2)
+            .sum_dim(3)
+            .reshape([batch, uavs, nodes])
+            .sqrt()
+            .detach();
+        let share = leg.clone().add(to_base.reshape([batch, 1, nodes])).div(remaining).detach();
+        let weights = self.weights();
+        let w_leg = weights.clone().slice([0..1]).reshape([1, 1, 1]);
+        let w_range = weights.slice([1..2]).reshape([1, 1, 1]);
+        leg.mul(w_leg).add(share.mul(w_range)).neg()
+    }
 }
 
 /// Per-round inference statistics of the decoder's BatchNorm.
@@ -218,6 +283,7 @@ impl DecoderConfig {
                 .then(|| RoundNorm::new(self.round_statistics, self.d_model, device)),
             frozen_statistics: self.frozen_statistics,
             cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
+            distance_prior: self.distance_prior.then(|| DistancePrior::new(DISTANCE_PRIOR_INITIAL, device)),
             d_model: self.d_model,
             tanh_clip: self.tanh_clip,
         }
@@ -235,6 +301,7 @@ pub struct Decoder {
     /// See [`DecoderConfig::frozen_statistics`].
     frozen_statistics: bool,
     cross_attention: Attention,
+    distance_prior: Option<DistancePrior>,
     d_model: usize,
     tanh_clip: f64,
 }
@@ -248,6 +315,9 @@ pub struct EncodedNodes {
     pub padding: Tensor<2, Bool>,
     cross: KeyValues,
     pha_keys: Option<Tensor<3>>,
+    /// The nodes' coordinates `[batch, nodes, 2]` and distances to the base `[batch,
+    /// nodes]`, for the [`DistancePrior`].
+    distances: Option<(Tensor<3>, Tensor<2>)>,
 }
 
 impl EncodedNodes {
@@ -267,6 +337,12 @@ impl EncodedNodes {
                 .reshape([batch * times, nodes]),
             cross: self.cross.repeat_each(times),
             pha_keys: self.pha_keys.clone().map(repeat),
+            distances: self.distances.clone().map(|(positions, to_base)| {
+                (
+                    positions.reshape([batch, 1, nodes * 2]).repeat_dim(1, times).reshape([batch * times, nodes, 2]),
+                    to_base.reshape([batch, 1, nodes]).repeat_dim(1, times).reshape([batch * times, nodes]),
+                )
+            }),
         }
     }
 }
@@ -350,11 +426,33 @@ impl Decoder {
         self.round_norm.is_none() && (self.frozen_statistics || !training)
     }
 
+    /// The distance prior, if the decoder has one.
+    pub fn distance_prior(&self) -> Option<&DistancePrior> {
+        self.distance_prior.as_ref()
+    }
+
+    /// Gives the decoder a distance prior with the given weights, or takes it away.
+    pub fn set_distance_prior(&mut self, weights: Option<[f32; 2]>, device: &Device) {
+        self.distance_prior = weights.map(|w| DistancePrior::new(w, device));
+    }
+
     /// Prepares the per-encoding projections.
-    pub fn prepare(&self, nodes: Tensor<3>, padding: Tensor<2, Bool>) -> EncodedNodes {
+    ///
+    /// # Shapes
+    /// - nodes: `[batch, nodes, d_model]`
+    /// - padding: `[batch, nodes]`
+    /// - positions: `[batch, nodes, 2]`, the nodes' coordinates, the base first
+    pub fn prepare(&self, nodes: Tensor<3>, padding: Tensor<2, Bool>, positions: Tensor<3>) -> EncodedNodes {
+        let distances = self.distance_prior.as_ref().map(|_| {
+            let [batch, n, _] = positions.dims();
+            let base = positions.clone().slice([0..batch, 0..1, 0..2]);
+            let to_base = positions.clone().sub(base).powi_scalar(2).sum_dim(2).reshape([batch, n]).sqrt();
+            (positions.detach(), to_base.detach())
+        });
         EncodedNodes {
             cross: self.cross_attention.keys_values(nodes.clone()),
             pha_keys: self.pha.as_ref().map(|pha| pha.keys(nodes.clone())),
+            distances,
             nodes,
             padding,
         }
@@ -362,6 +460,12 @@ impl Decoder {
 
     /// One round of equations (9) to (14).
     pub fn forward(&self, encoded: &EncodedNodes, inputs: RoundInputs) -> RoundOutputs {
+        let bias = match (&self.distance_prior, &encoded.distances) {
+            (Some(prior), Some((positions, to_base))) => {
+                Some(prior.forward(positions.clone(), to_base.clone(), inputs.uav_state.clone()))
+            }
+            _ => None,
+        };
         let uavs = self.uav_embedding.forward(inputs.uav_state);
         let (uavs, history_attention) = match (&self.pha, &encoded.pha_keys) {
             (Some(pha), Some(keys)) => {
@@ -375,13 +479,46 @@ impl Decoder {
         let uavs = self.normalize(team.add(uavs), inputs.round);
         let uavs = self.cross_attention.attend(uavs, &encoded.cross, Some(encoded.padding.clone())).context;
         let scores = uavs.matmul(encoded.nodes.clone().swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
-        RoundOutputs { logits: scores.tanh().mul_scalar(self.tanh_clip), history_attention }
+        let logits = scores.tanh().mul_scalar(self.tanh_clip);
+        let logits = match bias {
+            Some(bias) => logits.add(bias),
+            None => logits,
+        };
+        RoundOutputs { logits, history_attention }
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The prior is `-(w_leg · leg + w_range · (leg + way home) / remaining)`, entry by
+    /// entry, with the weights it was given.
+    #[test]
+    fn the_distance_prior_penalizes_the_leg_and_the_share_of_the_range() {
+        let device = Device::flex();
+        let positions = [[0.5, 0.5], [0.5, 0.9], [0.2, 0.1]];
+        let uavs = [[0.5, 0.5, 2.0], [0.2, 0.5, 0.8]];
+        let prior = DistancePrior::new([3.0, 1.5], &device);
+        let flat: Vec<f32> = positions.iter().flatten().copied().collect();
+        let to_base: Vec<f32> =
+            positions.iter().map(|p| ((p[0] - 0.5f32).powi(2) + (p[1] - 0.5f32).powi(2)).sqrt()).collect();
+        let state: Vec<f32> = uavs.iter().flatten().copied().collect();
+        let bias = prior.forward(
+            Tensor::from_data(TensorData::new(flat, [1, 3, 2]), &device),
+            Tensor::from_data(TensorData::new(to_base.clone(), [1, 3]), &device),
+            Tensor::from_data(TensorData::new(state, [1, 2, 3]), &device),
+        );
+        let bias = bias.into_data().try_to_vec::<f32>().unwrap();
+        for (u, uav) in uavs.iter().enumerate() {
+            for (j, p) in positions.iter().enumerate() {
+                let leg = ((uav[0] - p[0]).powi(2) + (uav[1] - p[1]).powi(2)).sqrt();
+                let expected = -(3.0 * leg + 1.5 * (leg + to_base[j]) / uav[2]);
+                let got = bias[u * 3 + j];
+                assert!((got - expected).abs() < 1e-5, "UAV {u}, node {j}: {got} against {expected}");
+            }
+        }
+    }
 
     /// The pooled embedding of each UAV is, feature by feature, the maximum over its
     /// feasible tasks (never the base), or zero when it has none.

@@ -119,6 +119,11 @@ pub struct PolicyConfig {
     /// it still load.
     #[config(default = "None")]
     pub logit_scale: Option<f64>,
+    /// Beyond the paper: `Some(true)` adds the decoder's learned distance bias to the
+    /// compatibility logits ([`decoder::DistancePrior`]). Default none, as `Some(false)`: the
+    /// paper's logits. An option, so that model files from before it still load.
+    #[config(default = "None")]
+    pub distance_prior: Option<bool>,
 }
 
 impl PolicyConfig {
@@ -179,6 +184,7 @@ impl PolicyConfig {
                 .with_use_pha(self.use_pha)
                 .with_round_statistics(self.round_statistics.unwrap_or(0))
                 .with_frozen_statistics(self.frozen_decoder_statistics.unwrap_or(false))
+                .with_distance_prior(self.distance_prior.unwrap_or(false))
                 .init(device),
         })
     }
@@ -196,7 +202,9 @@ impl PolicyNetwork {
     pub fn encode(&self, inputs: &NodeInputs) -> (EncodedNodes, Vec<LayerInspection>) {
         let (nodes, inspections) =
             self.encoder.forward(inputs.features.clone(), inputs.operators.as_ref(), Some(inputs.padding.clone()));
-        (self.decoder.prepare(nodes, inputs.padding.clone()), inspections)
+        let [batch, n, _] = inputs.features.dims();
+        let positions = inputs.features.clone().slice([0..batch, 0..n, 0..2]);
+        (self.decoder.prepare(nodes, inputs.padding.clone(), positions), inspections)
     }
 
     /// The logits of one round.

@@ -323,7 +323,9 @@ fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
 
 #[test]
 fn gradients_reach_the_parameters_through_the_log_probabilities() {
+    // With the distance prior, so that its weights are among the parameters checked.
     let (config, _) = small(Variant::C2tJa);
+    let config = config.with_distance_prior(Some(true));
     let autodiff = device().autodiff();
     let network = init_seeded(&config, &autodiff, 0);
     let batch = instances(2, 10, 2);

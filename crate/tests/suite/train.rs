@@ -356,6 +356,38 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     assert!(status.success());
     assert_eq!(&line(&fourth)["baseline_validation_atcr"], trained, "rescaled logits compute the same network");
 
+    // A run with the distance prior may start from a model without it: the prior starts
+    // at its initial weights on top of the model. The model it writes (never accepted, so
+    // the starting network) has the prior, and such a model cannot start a run without it.
+    let with_prior = dir.join("prior.toml");
+    std::fs::write(
+        &with_prior,
+        std::fs::read_to_string(&config).unwrap().replace("[model]", "[model]\ndistance_prior = true"),
+    )
+    .unwrap();
+    let fifth = dir.join("fifth");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", fifth.to_str().unwrap(), "--config", with_prior.to_str().unwrap()])
+        .args(["--init", first.join("model.c2t").to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (header, network) = from_bytes(&std::fs::read(fifth.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    assert_eq!(header.config.distance_prior, Some(true));
+    let weights = network.decoder.distance_prior().expect("the model has the prior").weights();
+    let weights = weights.into_data().try_to_vec::<f32>().unwrap();
+    for (got, initial) in weights.iter().zip(c2t::model::decoder::DISTANCE_PRIOR_INITIAL) {
+        assert!((got - initial).abs() < 1e-4, "{weights:?}");
+    }
+    let out = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", dir.join("sixth").to_str().unwrap(), "--config", config.to_str().unwrap()])
+        .args(["--init", fifth.join("model.c2t").to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!out.status.success(), "a model with the prior started a run without it");
+    assert!(String::from_utf8_lossy(&out.stderr).contains("different network"));
+
     let other = dir.join("other.toml");
     std::fs::write(&other, CONFIG.replace("variant = \"c2t-ja\"", "variant = \"am-joint\"")).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_c2t"))

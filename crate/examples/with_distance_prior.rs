@@ -1,0 +1,27 @@
+//! Writes a copy of a model file with the decoder's distance prior set to given weights,
+//! to measure what a prior alone does to a trained network before any training.
+//!
+//! ```text
+//! cargo run --release --example with_distance_prior -- MODEL W_LEG W_RANGE OUT
+//! ```
+
+use std::collections::BTreeMap;
+
+use burn::prelude::*;
+use c2t::model::store::{from_bytes, to_bytes};
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let [model, w_leg, w_range, out] = args.as_slice() else {
+        return Err("usage: with_distance_prior MODEL W_LEG W_RANGE OUT".into());
+    };
+    let device = Device::flex();
+    let (mut header, mut network) = from_bytes(&std::fs::read(model)?, &device)?;
+    network.decoder.set_distance_prior(Some([w_leg.parse()?, w_range.parse()?]), &device);
+    header.config.distance_prior = Some(true);
+    let mut metadata = BTreeMap::new();
+    metadata.extend(header.metadata);
+    metadata.insert("distance_prior".into(), format!("set by hand to {w_leg}, {w_range}"));
+    std::fs::write(out, to_bytes(&header.config, &network, metadata)?)?;
+    Ok(())
+}
