@@ -15,10 +15,10 @@ echo "== cargo fmt --check (rustfmt.toml)"
 cargo fmt --all --check
 
 echo "== cargo test (release profile, target dir $CARGO_TARGET_DIR)"
-cargo test --release --workspace --locked --features c2t/exact
+cargo test --release --workspace --locked --features c2t-cli/exact
 
 echo "== cargo clippy (every target, warnings are errors)"
-cargo clippy --release --locked --workspace --features c2t/exact --all-targets -- -D warnings
+cargo clippy --release --locked --workspace --features c2t-cli/exact --all-targets -- -D warnings
 
 echo "== wasm: the generator and the greedy policy in wasm agree with the native CLI"
 # The native CLI is the one `cargo test` just built for the integration tests: building it

@@ -132,12 +132,12 @@ pub struct SuiteModel {
     pub file: String,
 }
 
-/// One method of a suite: a `--solver` spec (see `c2t bench --help`) with its label.
+/// One method of a suite: ready to run, or left out with the reason (a model that is not
+/// shipped).
 #[derive(Debug, Clone, PartialEq)]
-pub struct SuiteMethod {
-    pub spec: String,
-    /// Why it is left out (a model that is not shipped), if it is.
-    pub missing: Option<String>,
+pub enum SuiteMethod {
+    Ready(Method),
+    Missing { label: String, reason: String },
 }
 
 impl Suite {
@@ -170,52 +170,245 @@ impl Suite {
     /// The methods, with `time` seconds for the search and the exact solver, and the models
     /// found by variant in `models` (a method whose model is missing is kept, marked).
     pub fn methods(self, models: &[SuiteModel], time: f64) -> Vec<SuiteMethod> {
-        let model = |variant: &str| models.iter().find(|m| m.variant == variant);
-        let with_model = |variant: &str, label: &str, options: &str| match model(variant) {
-            Some(m) => SuiteMethod { spec: format!("{label}=model:{}{options}", m.file), missing: None },
-            None => {
-                SuiteMethod { spec: label.to_string(), missing: Some(format!("no {variant} model in the model index")) }
+        let with_model = |variant: &str, label: &str, change: &dyn Fn(&mut Method)| match models
+            .iter()
+            .find(|m| m.variant == variant)
+        {
+            Some(m) => {
+                let mut method =
+                    Method::new(label, MethodKind::Model { file: m.file.clone(), samples: 0, symmetries: false });
+                change(&mut method);
+                SuiteMethod::Ready(method)
             }
+            None => SuiteMethod::Missing {
+                label: label.to_string(),
+                reason: format!("no {variant} model in the model index"),
+            },
         };
-        let plain = |spec: String| SuiteMethod { spec, missing: None };
+        let timed = |label: String, kind: MethodKind| {
+            SuiteMethod::Ready(Method { time_limit: Some(time), ..Method::new(&label, kind) })
+        };
+        let greedy = SuiteMethod::Ready(Method::new("greedy heuristic", MethodKind::Greedy));
+        let search = |iterations| timed(format!("search {time} s"), MethodKind::Search { iterations });
+        let plain = |_: &mut Method| {};
         match self {
             Suite::Scale | Suite::Structures => {
                 let mut methods = vec![
-                    plain(format!("exact {time} s=exact,time={time}")),
-                    plain(format!("search {time} s=search,time={time},iterations=1000000000")),
-                    plain("greedy heuristic=greedy".to_string()),
-                    with_model("am-joint", "AM-joint", ""),
-                    with_model("c2t-ja", "C2T-JA", ""),
-                    with_model("c2t-ja", "C2T-JA best of 16 ×8", ",samples=16,symmetries"),
-                    with_model("c2t-ja", &format!("C2T-JA + search {time} s"), &format!(",then-search={time}")),
+                    timed(format!("exact {time} s"), MethodKind::Exact),
+                    search(1_000_000_000),
+                    greedy,
+                    with_model("am-joint", "AM-joint", &plain),
+                    with_model("c2t-ja", "C2T-JA", &plain),
+                    with_model("c2t-ja", "C2T-JA best of 16 ×8", &|m| {
+                        if let MethodKind::Model { samples, symmetries, .. } = &mut m.kind {
+                            (*samples, *symmetries) = (16, true);
+                        }
+                    }),
+                    with_model("c2t-ja", &format!("C2T-JA + search {time} s"), &|m| {
+                        m.then_search = Some(ThenSearch::For(time))
+                    }),
                 ];
                 if self == Suite::Structures {
-                    methods.push(with_model("no-cga", "w/o CGA", ""));
-                    methods.push(with_model("no-pha", "w/o PHA", ""));
-                    methods.push(with_model("no-ce", "w/o CE", ""));
+                    methods.push(with_model("no-cga", "w/o CGA", &plain));
+                    methods.push(with_model("no-pha", "w/o PHA", &plain));
+                    methods.push(with_model("no-ce", "w/o CE", &plain));
                 }
                 methods
             }
             Suite::Robustness => vec![
-                plain(format!("search {time} s=search,time={time}")),
-                plain("greedy heuristic=greedy".to_string()),
-                with_model("c2t-ja", "C2T-JA", ""),
-                with_model("am-joint", "AM-joint", ""),
-                with_model("no-cga", "w/o CGA", ""),
-                with_model("no-pha", "w/o PHA", ""),
-                with_model("no-ce", "w/o CE", ""),
+                search(usize::MAX),
+                greedy,
+                with_model("c2t-ja", "C2T-JA", &plain),
+                with_model("am-joint", "AM-joint", &plain),
+                with_model("no-cga", "w/o CGA", &plain),
+                with_model("no-pha", "w/o PHA", &plain),
+                with_model("no-ce", "w/o CE", &plain),
             ],
             Suite::Observability => {
-                let mut methods = vec![with_model("c2t-ja", "C2T-JA static", "")];
-                for radius in ["0.5", "0.4", "0.3", "0.2"] {
-                    methods.push(with_model(
-                        "c2t-ja",
-                        &format!("C2T-JA radius {radius}"),
-                        &format!(",radius={radius}"),
-                    ));
+                let mut methods = vec![with_model("c2t-ja", "C2T-JA static", &plain)];
+                for radius in [0.5, 0.4, 0.3, 0.2] {
+                    methods
+                        .push(with_model("c2t-ja", &format!("C2T-JA radius {radius}"), &|m| m.radius = Some(radius)));
                 }
                 methods
             }
+        }
+    }
+}
+
+/// How long the search that follows a model's plan runs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum ThenSearch {
+    /// This many seconds after the model's plan.
+    For(f64),
+    /// Until the whole method has taken this many seconds, the model's decoding included
+    /// (no search at all when the model took them).
+    Until(f64),
+}
+
+impl ThenSearch {
+    /// The search's seconds when the model's plan took `elapsed` seconds; none are left when
+    /// this is zero or less.
+    pub fn seconds_left(self, elapsed: f64) -> f64 {
+        match self {
+            ThenSearch::For(seconds) => seconds,
+            ThenSearch::Until(budget) => budget - elapsed,
+        }
+    }
+}
+
+/// What a [`Method`] runs.
+#[derive(Debug, Clone, PartialEq)]
+pub enum MethodKind {
+    /// The greedy heuristic.
+    Greedy,
+    /// The random policy, seeded per instance.
+    Random,
+    /// The search from the greedy plan, stopped after `iterations` or the method's time
+    /// limit, whichever comes first.
+    Search { iterations: usize },
+    /// The exact solver, within the method's time limit.
+    Exact,
+    /// A model file, greedy, plus `samples` sampled episodes per view and the 8 symmetries
+    /// of the square if asked.
+    Model { file: String, samples: usize, symmetries: bool },
+}
+
+/// One method of a benchmark: what runs, under which limits, with its label in the tables.
+///
+/// As text (`c2t bench --solver`), a method is `[LABEL=]KIND[,OPTION...]`: the kind is
+/// `greedy`, `random`, `search`, `exact` or `model:FILE`; a model takes `samples=N`,
+/// `symmetries`, `radius=R` (partial observability), and `then-search=SECONDS` (the search
+/// warm-started from the model's plan) or `budget=SECONDS` (the same search, until model
+/// and search together have taken that long); the search and the exact solver take
+/// `time=SECONDS`, the search `iterations=N`. Without a label, the text is the label.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Method {
+    pub label: String,
+    pub kind: MethodKind,
+    /// The time limit of the search or the exact solver, in seconds.
+    pub time_limit: Option<f64>,
+    /// The perception radius the method plans under, if any.
+    pub radius: Option<f64>,
+    /// The search warm-started from a model's plan, if any.
+    pub then_search: Option<ThenSearch>,
+}
+
+/// Why a method's text does not parse.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("method {text:?}: {why}")]
+pub struct MethodError {
+    pub text: String,
+    pub why: String,
+}
+
+impl Method {
+    /// A method of this kind with no limits.
+    pub fn new(label: &str, kind: MethodKind) -> Self {
+        Self { label: label.to_string(), kind, time_limit: None, radius: None, then_search: None }
+    }
+
+    /// The model file, for a model's method.
+    pub fn model_file(&self) -> Option<&str> {
+        match &self.kind {
+            MethodKind::Model { file, .. } => Some(file),
+            _ => None,
+        }
+    }
+}
+
+impl std::str::FromStr for Method {
+    type Err = MethodError;
+
+    fn from_str(text: &str) -> Result<Self, MethodError> {
+        let fail = |why: String| MethodError { text: text.to_string(), why };
+        let (label, rest) = match text.split_once('=') {
+            Some((label, rest)) if !label.contains([':', ',']) => (label, rest),
+            _ => (text, text),
+        };
+        let mut parts = rest.split(',');
+        let head = parts.next().unwrap_or_default();
+        let mut kind = match head.split_once(':') {
+            Some(("model", file)) if !file.is_empty() => {
+                MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false }
+            }
+            _ => match crate::SolverName::parse(head).map_err(fail)? {
+                crate::SolverName::Greedy => MethodKind::Greedy,
+                crate::SolverName::Random => MethodKind::Random,
+                crate::SolverName::Search => MethodKind::Search { iterations: 0 },
+                crate::SolverName::Exact => MethodKind::Exact,
+                crate::SolverName::Model => return Err(fail("write model:FILE".into())),
+            },
+        };
+        let mut method = Method::new(label, MethodKind::Greedy);
+        let mut iterations = None;
+        let seconds = |key: &str, value: &str| {
+            value
+                .parse::<f64>()
+                .ok()
+                .filter(|x| x.is_finite() && *x > 0.0)
+                .ok_or_else(|| fail(format!("{key} must be a positive number")))
+        };
+        for option in parts {
+            let is_model = matches!(kind, MethodKind::Model { .. });
+            match (option.split_once('='), &mut kind) {
+                (Some(("radius", r)), _) => method.radius = Some(seconds("radius", r)?),
+                (Some(("then-search", t)), _) if is_model && method.then_search.is_none() => {
+                    method.then_search = Some(ThenSearch::For(seconds("then-search", t)?))
+                }
+                (Some(("budget", t)), _) if is_model && method.then_search.is_none() => {
+                    method.then_search = Some(ThenSearch::Until(seconds("budget", t)?))
+                }
+                (Some(("samples", n)), MethodKind::Model { samples, .. }) => {
+                    *samples = n.parse().map_err(|_| fail("samples must be a number".into()))?
+                }
+                (None, MethodKind::Model { symmetries, .. }) if option == "symmetries" => *symmetries = true,
+                (Some(("time", t)), MethodKind::Search { .. } | MethodKind::Exact) => {
+                    method.time_limit = Some(seconds("time", t)?)
+                }
+                (Some(("iterations", n)), MethodKind::Search { .. }) => {
+                    iterations = Some(n.parse().map_err(|_| fail("iterations must be a number".into()))?)
+                }
+                (Some(("samples", _)) | None, _) if option.starts_with("samples") || option == "symmetries" => {
+                    return Err(fail("samples and symmetries go with model:FILE".into()))
+                }
+                _ => return Err(fail(format!("unknown option {option:?} for {head}"))),
+            }
+        }
+        if let MethodKind::Search { iterations: n } = &mut kind {
+            *n = crate::search::SearchOptions::iterations_for(iterations, method.time_limit);
+        }
+        method.kind = kind;
+        Ok(method)
+    }
+}
+
+impl std::fmt::Display for Method {
+    /// The text [`Method::from_str`](std::str::FromStr) reads back as this method.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}=", self.label)?;
+        match &self.kind {
+            MethodKind::Greedy => f.write_str("greedy")?,
+            MethodKind::Random => f.write_str("random")?,
+            MethodKind::Search { iterations } => write!(f, "search,iterations={iterations}")?,
+            MethodKind::Exact => f.write_str("exact")?,
+            MethodKind::Model { file, samples, symmetries } => {
+                write!(f, "model:{file},samples={samples}")?;
+                if *symmetries {
+                    f.write_str(",symmetries")?;
+                }
+            }
+        }
+        if let Some(time) = self.time_limit {
+            write!(f, ",time={time}")?;
+        }
+        if let Some(radius) = self.radius {
+            write!(f, ",radius={radius}")?;
+        }
+        match self.then_search {
+            Some(ThenSearch::For(seconds)) => write!(f, ",then-search={seconds}"),
+            Some(ThenSearch::Until(seconds)) => write!(f, ",budget={seconds}"),
+            None => Ok(()),
         }
     }
 }

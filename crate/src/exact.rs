@@ -97,14 +97,51 @@ pub fn exhaustive(instance: &Instance) -> Plan {
 }
 
 #[cfg(feature = "exact")]
-pub use mip::{solve_mip, MipError, MipOptions, MipResult, MipStatus};
+pub use mip::{solve_mip, MipError, MipOptions, MipResult};
+
+/// How the exact solver's solve ended.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MipStatus {
+    Optimal,
+    TimeLimit,
+    Other,
+}
+
+/// What the exact solver says about its plan: how the solve ended, the plan's objective, the
+/// best bound, the relative gap, and the model's size.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct MipSummary {
+    pub status: MipStatus,
+    pub objective: f64,
+    pub bound: f64,
+    /// Relative gap `(bound - objective) / bound`, 0 when optimal.
+    pub gap: f64,
+    pub rounds: usize,
+    pub variables: usize,
+}
+
+impl std::fmt::Display for MipSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "status {:?}, objective {}, bound {:.4}, gap {:.2}%, {} rounds, {} variables",
+            self.status,
+            self.objective,
+            self.bound,
+            100.0 * self.gap,
+            self.rounds,
+            self.variables
+        )
+    }
+}
 
 #[cfg(feature = "exact")]
 mod mip {
     use highs::{Col, HighsModelStatus, RowProblem, Sense};
     use serde::Serialize;
 
-    use super::max_route_tasks;
+    use super::{max_route_tasks, MipStatus};
     use crate::instance::{Instance, BASE};
     use crate::plan::Plan;
     use crate::validate::validate;
@@ -125,15 +162,6 @@ mod mip {
         }
     }
 
-    /// How the solve ended.
-    #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
-    #[serde(rename_all = "snake_case")]
-    pub enum MipStatus {
-        Optimal,
-        TimeLimit,
-        Other,
-    }
-
     /// The outcome: the best plan found, its objective, the best bound, and the gap.
     #[derive(Debug, Clone, PartialEq, Serialize)]
     pub struct MipResult {
@@ -145,6 +173,14 @@ mod mip {
         pub gap: f64,
         pub rounds: usize,
         pub variables: usize,
+    }
+
+    impl MipResult {
+        /// Everything but the plan.
+        pub fn summary(&self) -> super::MipSummary {
+            let Self { plan: _, status, objective, bound, gap, rounds, variables } = *self;
+            super::MipSummary { status, objective, bound, gap, rounds, variables }
+        }
     }
 
     /// Why the MIP could not be solved.

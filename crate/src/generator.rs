@@ -810,7 +810,7 @@ mod tests {
     }
 
     /// The paper's layout draws exactly as before the other layouts existed: the same
-    /// instance for the same seed (crate/tests/suite/properties.rs pins one).
+    /// instance for the same seed (cli/tests/suite/properties.rs pins one).
     #[test]
     fn the_default_layout_is_the_papers() {
         let config = GeneratorConfig::new(Structure::Mixed, 20, 2, 1.8);

@@ -90,6 +90,13 @@ pub struct Rollout {
     pub reward: f64,
 }
 
+impl Rollout {
+    /// The episode an environment has played so far.
+    pub fn of(env: &Env<'_>) -> Self {
+        Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
+    }
+}
+
 /// Runs `policy` from the initial state until every UAV is home.
 pub fn rollout(instance: &Instance, options: EnvOptions, policy: &mut dyn Policy) -> Result<Rollout, MdpError> {
     let mut env = Env::new(instance, options);
@@ -107,7 +114,7 @@ pub fn rollout(instance: &Instance, options: EnvOptions, policy: &mut dyn Policy
         }
         env.step(&action)?;
     }
-    Ok(Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() })
+    Ok(Rollout::of(&env))
 }
 
 #[cfg(test)]

@@ -34,6 +34,18 @@ pub struct SearchOptions {
     pub start_temperature: f64,
 }
 
+impl SearchOptions {
+    /// The iteration limit for the limits a user gave: the iterations given, else none when a
+    /// time limit is the stop, else the default's.
+    pub fn iterations_for(iterations: Option<usize>, time_limit: Option<f64>) -> usize {
+        match (iterations, time_limit) {
+            (Some(n), _) => n,
+            (None, Some(_)) => usize::MAX,
+            (None, None) => Self::default().iterations,
+        }
+    }
+}
+
 impl Default for SearchOptions {
     fn default() -> Self {
         Self { iterations: 2000, seed: 0, max_destroy_share: 0.3, start_temperature: 1.0 }

@@ -80,6 +80,38 @@ pub enum Solver {
 }
 
 impl Solver {
+    /// The exact solver with a time limit, warm-started from a plan or else the greedy plan;
+    /// an error in a build without it.
+    pub fn exact(time_limit: Option<f64>, warm: Option<Plan>) -> Result<Solver, SolveError> {
+        #[cfg(feature = "exact")]
+        return Ok(Solver::Exact(crate::exact::MipOptions { time_limit, ..Default::default() }, warm));
+        #[cfg(not(feature = "exact"))]
+        {
+            let _ = (time_limit, warm);
+            Err(SolveError::ExactUnavailable)
+        }
+    }
+
+    /// The same solver with another seed: the random policy's and the search's; the others
+    /// are unchanged.
+    pub fn reseeded(&self, seed: u64) -> Solver {
+        match self {
+            Solver::Random(_) => Solver::Random(seed),
+            Solver::Search(options, warm) => Solver::Search(SearchOptions { seed, ..*options }, warm.clone()),
+            other => other.clone(),
+        }
+    }
+
+    /// The plan a search or exact solver starts from, if it was given one.
+    pub fn warm_start(&self) -> Option<&Plan> {
+        match self {
+            Solver::Search(_, warm) => warm.as_ref(),
+            #[cfg(feature = "exact")]
+            Solver::Exact(_, warm) => warm.as_ref(),
+            _ => None,
+        }
+    }
+
     /// The solver's name.
     pub fn name(&self) -> SolverName {
         match self {
@@ -101,6 +133,8 @@ pub enum SolveError {
     Mdp(#[from] MdpError),
     #[error("the search and exact solvers plan with full information; drop the perception radius")]
     FullInformationOnly,
+    #[error("this c2t was built without the exact solver: build with `--features exact`")]
+    ExactUnavailable,
     #[cfg(feature = "exact")]
     #[error(transparent)]
     Exact(#[from] crate::exact::MipError),
@@ -134,25 +168,60 @@ pub fn solve_with_stop(
     solver: &Solver,
     keep_going: &mut dyn FnMut(SearchProgress) -> bool,
 ) -> Result<Rollout, SolveError> {
-    Ok(match solver {
+    solve_reporting(instance, options, solver, keep_going).map(|solved| solved.rollout)
+}
+
+/// A solver's plan, with what the exact solver says about it.
+#[derive(Debug, Clone)]
+pub struct Solved {
+    pub rollout: Rollout,
+    /// The MIP's status, objective, bound and gap, from the exact solver.
+    pub mip: Option<crate::exact::MipSummary>,
+}
+
+/// The search from `plan`, with full information, for as long as `keep_going` says: how a
+/// model's plan is improved within a time budget.
+pub fn search_from(
+    instance: &Instance,
+    plan: Plan,
+    keep_going: &mut dyn FnMut(SearchProgress) -> bool,
+) -> Result<Rollout, SolveError> {
+    let search = SearchOptions { iterations: usize::MAX, ..SearchOptions::default() };
+    solve_with_stop(instance, EnvOptions::default(), &Solver::Search(search, Some(plan)), keep_going)
+}
+
+/// [`solve_with_stop`], keeping the exact solver's report.
+pub fn solve_reporting(
+    instance: &Instance,
+    options: EnvOptions,
+    solver: &Solver,
+    keep_going: &mut dyn FnMut(SearchProgress) -> bool,
+) -> Result<Solved, SolveError> {
+    let (plan, mip) = match solver {
         Solver::Search(search, warm) => {
             let start = start_plan(instance, options, warm.as_ref())?;
-            let plan = improve(instance, &start, search, keep_going);
-            let env = crate::mdp::replay(instance, &plan, options)?;
-            Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
+            (improve(instance, &start, search, keep_going), None)
         }
         #[cfg(feature = "exact")]
         Solver::Exact(mip, warm) => {
             let start = start_plan(instance, options, warm.as_ref())?;
             let result = crate::exact::solve_mip(instance, mip, Some(&start))?;
-            let env = crate::mdp::replay(instance, &result.plan, options)?;
-            Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }
+            let summary = result.summary();
+            (result.plan, Some(summary))
         }
-        Solver::Greedy => rollout(instance, options, &mut GreedyPolicy)?,
-        Solver::Random(seed) => rollout(instance, options, &mut RandomPolicy::new(*seed))?,
+        Solver::Greedy => return Ok(Solved { rollout: rollout(instance, options, &mut GreedyPolicy)?, mip: None }),
+        Solver::Random(seed) => {
+            let rollout = rollout(instance, options, &mut RandomPolicy::new(*seed))?;
+            return Ok(Solved { rollout, mip: None });
+        }
         #[cfg(feature = "model")]
         Solver::Model(model, inference) => {
-            model_plan(&model.network, &model.header.config, instance, options, *inference, &model.device)?
+            let rollout =
+                model_plan(&model.network, &model.header.config, instance, options, *inference, &model.device)?;
+            return Ok(Solved { rollout, mip: None });
         }
-    })
+    };
+    // The search's and the MIP's plans are replayed so that they come with their trace.
+    let env = crate::mdp::replay(instance, &plan, options)?;
+    Ok(Solved { rollout: Rollout::of(&env), mip })
 }

@@ -194,7 +194,7 @@ pub fn import_plan(instance: JsValue, text: &str) -> Result<JsValue, JsError> {
         return Err(error(format!("the plan does not fit this instance: {}", violations.join("; "))));
     }
     let env = c2t::replay(&instance, &plan, EnvOptions::default()).map_err(error)?;
-    planned(&instance, &Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }, None, None)
+    planned(&instance, &Rollout::of(&env), None, None)
 }
 
 /// What [`solve`] is asked to do.

@@ -15,7 +15,7 @@ use wasm_bindgen_test::*;
 
 wasm_bindgen_test_configure!(run_in_browser);
 
-/// Written by `c2t generate --preset T20U2 --seed 7` (crate/tests/suite/fixtures.rs checks that
+/// Written by `c2t generate --preset T20U2 --seed 7` (cli/tests/suite/fixtures.rs checks that
 /// the native build still writes exactly this).
 const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 /// The index's C2T-JA; its decoder normalizes with frozen statistics

@@ -254,8 +254,7 @@ pub async fn decode_on_device_async(
     if let Some(b) = envs.iter().position(|env| !env.is_done()) {
         return Err(DecodeError::Disagreement(b));
     }
-    let rollouts =
-        envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
+    let rollouts = envs.iter().map(Rollout::of).collect();
     Ok(Decoded { rollouts, log_probs, inspection: None })
 }
 
@@ -624,8 +623,7 @@ async fn decode_with(
     } else {
         None
     };
-    let rollouts =
-        envs.iter().map(|env| Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }).collect();
+    let rollouts = envs.iter().map(Rollout::of).collect();
     Ok(Decoded { rollouts, log_probs, inspection })
 }
 
@@ -997,7 +995,7 @@ pub async fn plan_async(
             // Replay on the original instance, so that the trace's positions are its own.
             let env = crate::mdp::replay(instance, &candidate.plan, env_options)
                 .or_else(|_| crate::mdp::replay(instance, &candidate.plan, EnvOptions::default()))?;
-            best = Some((source, Rollout { plan: env.plan(), trace: env.trace(), reward: env.reward() }));
+            best = Some((source, Rollout::of(&env)));
         }
     }
     // The identity view's greedy plan was made by the MDP on the original instance, so

@@ -26,6 +26,8 @@ pub mod features;
 pub mod store;
 pub mod tensor_env;
 
+/// The device a network computes on (burn's; the backend is chosen at run time).
+pub use burn::prelude::Device;
 use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 

@@ -218,7 +218,6 @@ proptest! {
 /// random joint actions on a batch of instances of different sizes (so padding is
 /// exercised): the same masks (except that the f32 range check may close a pair within its
 /// margin of a UAV's range, never open one), the same states, rewards and ends.
-#[cfg(feature = "model")]
 mod tensor_environment {
     use super::*;
     use burn::prelude::*;

@@ -119,7 +119,12 @@ fn errors_go_to_stderr_with_a_failing_status() {
 
     let out = c2t(&["solve", path(&instance), "--solver", "model", "--device", "tpu"]);
     assert!(!out.status.success());
-    assert!(stderr(&out).contains("--device: unknown device \"tpu\""), "{}", stderr(&out));
+    // clap names the flag and the value; the library says what is wrong with it.
+    assert!(
+        stderr(&out).contains("'--device <DEVICE>': unknown device \"tpu\": expected one of cpu, gpu"),
+        "{}",
+        stderr(&out)
+    );
     if !cfg!(feature = "wgpu") {
         let out = c2t(&["solve", path(&instance), "--solver", "model", "--device", "gpu"]);
         assert!(!out.status.success());

@@ -1,0 +1,133 @@
+//! The solver flags that `solve` and `eval` share, and the solver they build.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use c2t::model::backend::DeviceChoice;
+use c2t::model::decode::InferenceOptions;
+use c2t::search::{SearchOptions, SearchProgress};
+use c2t::{EnvOptions, LoadedModel, Plan, Solver, SolverName};
+
+use crate::files::{load_model, read_input};
+
+/// The shipped C2T-JA model, used by `--solver model` without `--model`.
+pub const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
+
+#[derive(clap::Args)]
+pub struct SolverArgs {
+    /// The solver: greedy, random, model, search or exact.
+    #[arg(long, default_value = "greedy", value_parser = SolverName::parse)]
+    pub solver: SolverName,
+    /// The model file for `--solver model` (a `.c2t` file); the shipped C2T-JA model,
+    /// models/cpu-pomo-lowlr-c2t-ja/model.c2t, by default.
+    #[arg(long)]
+    pub model: Option<PathBuf>,
+    /// With `--solver model`: also sample this many episodes and keep the best plan.
+    #[arg(long, default_value_t = 0)]
+    pub samples: usize,
+    /// With `--solver model`: decode all 8 symmetries of the square and keep the best plan.
+    #[arg(long)]
+    pub symmetries: bool,
+    /// With `--solver search` or `exact`: stop after this many seconds, keeping the best
+    /// plan so far. Given alone, it is the search's only stop; given with `--iterations`,
+    /// the search stops at whichever limit it reaches first.
+    #[arg(long)]
+    pub time_limit: Option<f64>,
+    /// With `--solver search`: stop after this many iterations (deterministic for `--seed`).
+    /// Default: 2000 when no `--time-limit` is given, no limit when one is.
+    #[arg(long)]
+    pub iterations: Option<usize>,
+    /// With `--solver search`: start from this plan (a model's, say) instead of the greedy one.
+    #[arg(long)]
+    pub warm_start: Option<PathBuf>,
+    /// Seed of randomized solvers.
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Partial observability: tasks become known within this distance of the base or a UAV.
+    #[arg(long, allow_negative_numbers = true)]
+    pub perception_radius: Option<f64>,
+}
+
+impl SolverArgs {
+    /// The environment the solver plans in: full information, or the perception radius.
+    pub fn env_options(&self) -> Result<EnvOptions> {
+        Ok(match self.perception_radius {
+            None => EnvOptions::full_information(),
+            Some(r) => EnvOptions::with_perception_radius(r)?,
+        })
+    }
+
+    /// The model `--solver model` plans with: `--model`, or the shipped one.
+    pub fn model(&self, device: DeviceChoice) -> Result<Option<LoadedModel>> {
+        match (&self.model, self.solver) {
+            (Some(path), _) => load_model(path, device).map(Some),
+            (None, SolverName::Model) if Path::new(DEFAULT_MODEL).is_file() => {
+                load_model(Path::new(DEFAULT_MODEL), device).map(Some)
+            }
+            _ => Ok(None),
+        }
+    }
+
+    /// The solver the flags name; `seed` feeds the randomized ones.
+    pub fn build(&self, seed: u64, model: Option<&LoadedModel>) -> Result<Solver> {
+        let name = self.solver;
+        if name != SolverName::Model && (self.model.is_some() || self.samples > 0 || self.symmetries) {
+            bail!("--model, --samples and --symmetries go with --solver model");
+        }
+        if name != SolverName::Search && self.iterations.is_some() {
+            bail!("--iterations goes with --solver search");
+        }
+        if !matches!(name, SolverName::Search | SolverName::Exact)
+            && (self.time_limit.is_some() || self.warm_start.is_some())
+        {
+            bail!("--time-limit and --warm-start go with --solver search or exact");
+        }
+        Ok(match name {
+            SolverName::Greedy => Solver::Greedy,
+            SolverName::Random => Solver::Random(seed),
+            SolverName::Search | SolverName::Exact => {
+                let warm = match &self.warm_start {
+                    Some(path) => Some(
+                        Plan::from_plan_or_trace_json(&read_input(&path.to_string_lossy())?)
+                            .with_context(|| path.display().to_string())?,
+                    ),
+                    None => None,
+                };
+                if self.time_limit.is_some_and(|t| !(t.is_finite() && t > 0.0)) {
+                    bail!("--time-limit must be a positive number of seconds");
+                }
+                if name == SolverName::Exact {
+                    return Ok(Solver::exact(self.time_limit, warm)?);
+                }
+                let iterations = SearchOptions::iterations_for(self.iterations, self.time_limit);
+                Solver::Search(SearchOptions { iterations, seed, ..Default::default() }, warm)
+            }
+            SolverName::Model => {
+                let Some(model) = model else {
+                    bail!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)")
+                };
+                let options = InferenceOptions { samples: self.samples, symmetries: self.symmetries };
+                Solver::Model(Box::new(model.clone()), options)
+            }
+        })
+    }
+}
+
+/// The search's stop rule: a time limit if one is given, and a progress line on standard
+/// error every two seconds when `verbose`.
+pub fn stopwatch(limit: Option<f64>, verbose: bool) -> impl FnMut(SearchProgress) -> bool {
+    let start = Instant::now();
+    let mut last_report = 0.0;
+    move |progress| {
+        let elapsed = start.elapsed().as_secs_f64();
+        if verbose && elapsed - last_report >= 2.0 {
+            last_report = elapsed;
+            eprintln!(
+                "search: {:.0}s, iteration {}, best reward {}, current {}",
+                elapsed, progress.iteration, progress.best_reward, progress.current_reward
+            );
+        }
+        limit.is_none_or(|l| elapsed < l)
+    }
+}

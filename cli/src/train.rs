@@ -1,0 +1,173 @@
+//! `c2t train`: a training run in its folder, started, resumed or extended.
+
+use std::collections::BTreeMap;
+use std::path::PathBuf;
+use std::time::Instant;
+
+use anyhow::{bail, Context, Result};
+use c2t::model::backend::DeviceChoice;
+use c2t::model::Variant;
+use c2t::train::{BatchProgress, EpochRecord, TrainConfig, TrainError, TrainObserver, TrainState};
+
+use crate::files::{open_device, read_input, write_atomic};
+
+#[derive(clap::Args)]
+pub struct TrainArgs {
+    /// The training configuration (TOML); see `configs/`.
+    #[arg(long, required_unless_present = "resume")]
+    config: Option<PathBuf>,
+    /// The run folder: checkpoint, metrics, curves and the trained model go here.
+    #[arg(long)]
+    out: PathBuf,
+    /// Continue the run in `--out` from its last checkpoint. With `--config`, the config
+    /// must be the saved one, except that it may raise `epochs` and `imitation_epochs`
+    /// (for epochs still ahead) to extend the run.
+    #[arg(long)]
+    resume: bool,
+    /// Start a new run from this model's weights instead of fresh ones (the network must
+    /// be the config's); the optimizer starts afresh.
+    #[arg(long, conflicts_with = "resume")]
+    init: Option<PathBuf>,
+    /// Train this network variant instead of the config's (c2t-ja, am-joint, no-cga,
+    /// no-pha, no-ce), so that one config trains each variant of a comparison. The run
+    /// folder's config.toml records the variant trained.
+    #[arg(long, conflicts_with = "resume", value_parser = Variant::parse)]
+    variant: Option<Variant>,
+}
+
+/// A training configuration file.
+fn read_config(path: &std::path::Path) -> Result<TrainConfig> {
+    TrainConfig::from_toml(&read_input(&path.to_string_lossy())?).with_context(|| path.display().to_string())
+}
+
+/// The trainer's link to the terminal and the run folder.
+struct RunFolder {
+    dir: PathBuf,
+    started: Instant,
+}
+
+impl RunFolder {
+    fn write(&self, name: &str, bytes: &[u8]) -> Result<(), TrainError> {
+        write_atomic(&self.dir.join(name), bytes).map_err(|e| TrainError::Checkpoint(format!("{e:#}")))
+    }
+}
+
+impl TrainObserver for RunFolder {
+    fn now(&self) -> f64 {
+        self.started.elapsed().as_secs_f64()
+    }
+
+    fn batch_done(&mut self, p: BatchProgress) {
+        let elapsed = p.seconds.max(1e-9);
+        let rate = p.instances as f64 / elapsed;
+        let left = elapsed / p.batch as f64 * (p.batches - p.batch) as f64;
+        let what = if p.imitation { "teacher ATCR" } else { "sampled ATCR" };
+        eprint!(
+            "\repoch {} batch {}/{} | {:.1} instances/s | {what} {:.2}% | loss {:+.5} | epoch done in {:.0}s   ",
+            p.epoch, p.batch, p.batches, rate, p.train_atcr, p.loss, left
+        );
+    }
+
+    fn epoch_done(&mut self, config: &TrainConfig, state: &TrainState, record: &EpochRecord) -> Result<(), TrainError> {
+        eprintln!(
+            "\repoch {} ({}): validation ATCR {:.3}% (baseline {:.3}%, p = {:.4}{}), train ATCR {:.3}%, {:.0}s{}",
+            record.epoch,
+            record.phase,
+            record.validation_atcr,
+            record.baseline_validation_atcr,
+            record.p_value,
+            if record.baseline_updated { ", baseline updated" } else { "" },
+            record.train_atcr,
+            record.seconds,
+            " ".repeat(20)
+        );
+        // The checkpoint first: everything else can be rebuilt from it.
+        self.write("checkpoint.c2tckpt", &c2t::train::checkpoint_bytes(config, state)?)?;
+        let metrics: String =
+            state.history.iter().map(|r| serde_json::to_string(r).expect("records serialize") + "\n").collect();
+        self.write("metrics.jsonl", metrics.as_bytes())?;
+        let curve = |name, f: fn(&EpochRecord) -> f64| c2t::plot::Series {
+            name,
+            points: state.history.iter().map(|r| (r.epoch as f64, f(r))).collect(),
+        };
+        let svg = c2t::plot::line_chart(
+            "Training curves",
+            "epoch",
+            "ATCR (%)",
+            &[
+                curve("validation (policy)", |r| r.validation_atcr),
+                curve("validation (baseline)", |r| r.baseline_validation_atcr),
+                curve("train (sampled, or the teacher's when imitating)", |r| r.train_atcr),
+            ],
+            false,
+        );
+        self.write("curves.svg", svg.as_bytes())?;
+        let mut metadata = BTreeMap::new();
+        metadata.insert("variant".to_string(), config.variant.clone());
+        // The model is the baseline, which is this epoch's policy only if the t-test
+        // accepted it: its epoch and validation ATCR are those of the last acceptance.
+        let accepted = state.history.iter().rev().find(|r| r.baseline_updated);
+        metadata.insert("epochs".to_string(), accepted.map_or(0, |r| r.epoch).to_string());
+        let validation = if record.baseline_updated { record.validation_atcr } else { record.baseline_validation_atcr };
+        metadata.insert("validation_atcr".to_string(), format!("{validation:.3}"));
+        if config.calibration_batches > 0 {
+            metadata.insert("batch_norm".to_string(), c2t::train::calibration_note(config, config.calibration_batches));
+        }
+        let model = c2t::model::store::to_bytes(&config.policy_config()?, &state.baseline.clone(), metadata)?;
+        // The baseline is the best policy the t-test has accepted, so it is the model to use.
+        self.write("model.c2t", &model)
+    }
+}
+
+pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
+    std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
+    let device = open_device(device)?;
+    let checkpoint = args.out.join("checkpoint.c2tckpt");
+    let (config, state) = if args.resume {
+        let bytes = std::fs::read(&checkpoint).with_context(|| checkpoint.display().to_string())?;
+        let (saved, state) = c2t::train::restore(&bytes, &device).with_context(|| checkpoint.display().to_string())?;
+        let config = match &args.config {
+            Some(path) => {
+                let given = read_config(path)?;
+                given.check_extends(&saved, state.epoch).with_context(|| path.display().to_string())?;
+                if given != saved {
+                    eprintln!(
+                        "extending {} to {} epochs ({} of imitation)",
+                        args.out.display(),
+                        given.epochs,
+                        given.imitation_epochs
+                    );
+                    write_atomic(&args.out.join("config.toml"), given.to_toml())?;
+                }
+                given
+            }
+            None => saved,
+        };
+        eprintln!("resuming {} after epoch {}", args.out.display(), state.epoch);
+        (config, state)
+    } else {
+        if checkpoint.exists() {
+            bail!("{} already holds a run: pass --resume to continue it", args.out.display());
+        }
+        let path = args.config.as_ref().context("--config is needed without --resume")?;
+        let mut config = read_config(path)?;
+        if let Some(variant) = args.variant {
+            config.variant = variant.name().to_string();
+        }
+        write_atomic(&args.out.join("config.toml"), config.to_toml())?;
+        let start = match &args.init {
+            Some(path) => Some(std::fs::read(path).with_context(|| path.display().to_string())?),
+            None => None,
+        };
+        let state = c2t::train::initial_state_from(&config, start.as_deref(), &device);
+        let state = match &args.init {
+            Some(path) => state.with_context(|| path.display().to_string())?,
+            None => state?,
+        };
+        (config, state)
+    };
+    let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
+    let state = c2t::train::train(&config, state, &device, &mut folder)?;
+    eprintln!("trained {} epochs; the model is {}", state.epoch, args.out.join("model.c2t").display());
+    Ok(())
+}
