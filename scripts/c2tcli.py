@@ -14,7 +14,7 @@ def binary():
     target = os.environ.get("CARGO_TARGET_DIR", os.path.expanduser("~/.cache/c2t/target"))
     c2t = os.environ.get("C2T", os.path.join(target, "release", "c2t"))
     if not os.access(c2t, os.X_OK):
-        sys.exit(f"no c2t binary at {c2t}: build it (cargo build --release -p c2t) or set C2T")
+        sys.exit(f"no c2t binary at {c2t}: build it (cargo build --release -p c2t-cli --features exact) or set C2T")
     return c2t
 
 

@@ -22,7 +22,7 @@ cargo clippy --release --locked --workspace --features c2t-cli/exact --all-targe
 
 echo "== wasm: the generator and the greedy policy in wasm agree with the native CLI"
 # The native CLI is the one `cargo test` just built for the integration tests: building it
-# again with `cargo build -p c2t` would unify other features (no dev-dependencies) and
+# again with `cargo build -p c2t-cli` would unify other features (no dev-dependencies) and
 # rebuild burn a second time.
 cargo build --release --locked --target wasm32-unknown-unknown -p c2t-wasm-probe
 node tests/wasm/determinism.mjs \

@@ -384,9 +384,12 @@ impl std::str::FromStr for Method {
 }
 
 impl std::fmt::Display for Method {
-    /// The text [`Method::from_str`](std::str::FromStr) reads back as this method.
+    /// The text [`Method::from_str`](std::str::FromStr) reads back as this method, for a
+    /// label without `=`, `,` or `:` (a label is written only then).
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}=", self.label)?;
+        if !self.label.contains(['=', ',', ':']) {
+            write!(f, "{}=", self.label)?;
+        }
         match &self.kind {
             MethodKind::Greedy => f.write_str("greedy")?,
             MethodKind::Random => f.write_str("random")?,
@@ -515,5 +518,59 @@ mod tests {
         let table = markdown(&rows);
         assert!(table.contains("| A | x | **50.000 ± 1.000** |"), "{table}");
         assert!(table.contains("|  | y | 40.000 ± 1.000 | 0.01000 | 20.00 |"), "{table}");
+    }
+
+    /// A method's text reads back as the method, for labelled methods written by hand and
+    /// for every suite's.
+    #[test]
+    fn a_method_reads_back_from_its_text() {
+        let written = [
+            "greedy",
+            "rnd=random",
+            "s=search,time=0.5",
+            "s=search,iterations=300",
+            "s=search,time=2,iterations=1000",
+            "e=exact,time=3",
+            "m=model:models/a.c2t,samples=16,symmetries",
+            "m=model:a.c2t,radius=0.3",
+            "m=model:a.c2t,then-search=0.1",
+            "m=model:a.c2t,budget=0.02",
+        ];
+        let models: Vec<SuiteModel> = ["c2t-ja", "am-joint", "no-cga", "no-pha", "no-ce"]
+            .iter()
+            .map(|v| SuiteModel { variant: v.to_string(), label: v.to_string(), file: format!("{v}.c2t") })
+            .collect();
+        let mut methods: Vec<Method> = written.iter().map(|t| t.parse().unwrap()).collect();
+        for suite in Suite::ALL {
+            for method in suite.methods(&models, 2.0) {
+                match method {
+                    SuiteMethod::Ready(method) => methods.push(method),
+                    SuiteMethod::Missing { label, .. } => panic!("{label} is missing with every model given"),
+                }
+            }
+        }
+        for method in methods {
+            let text = method.to_string();
+            assert_eq!(text.parse::<Method>(), Ok(method), "{text}");
+        }
+        assert_eq!("search,time=0.5".parse::<Method>().unwrap().kind, MethodKind::Search { iterations: usize::MAX });
+        assert_eq!("search".parse::<Method>().unwrap().kind, MethodKind::Search { iterations: 2000 });
+    }
+
+    /// Bad methods are refused with what is wrong.
+    #[test]
+    fn bad_methods_say_what_is_wrong() {
+        for (text, says) in [
+            ("oracle", "unknown solver \"oracle\""),
+            ("greedy,samples=3", "samples and symmetries go with model:FILE"),
+            ("search,then-search=1", "unknown option \"then-search=1\""),
+            ("model:a.c2t,then-search=1,budget=1", "unknown option \"budget=1\""),
+            ("search,time=-1", "time must be a positive number"),
+            ("model", "write model:FILE"),
+            ("model:a.c2t,samples=many", "samples must be a number"),
+        ] {
+            let error = text.parse::<Method>().unwrap_err().to_string();
+            assert!(error.contains(says), "{text}: {error}");
+        }
     }
 }
