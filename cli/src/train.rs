@@ -103,7 +103,7 @@ impl TrainObserver for RunFolder {
         );
         self.write("curves.svg", svg.as_bytes())?;
         let mut metadata = BTreeMap::new();
-        metadata.insert("variant".to_string(), config.variant.clone());
+        metadata.insert("variant".to_string(), config.variant.name().to_string());
         // The model is the baseline, which is this epoch's policy only if the t-test
         // accepted it: its epoch and validation ATCR are those of the last acceptance.
         let accepted = state.history.iter().rev().find(|r| r.baseline_updated);
@@ -152,7 +152,7 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
         let path = args.config.as_ref().context("--config is needed without --resume")?;
         let mut config = read_config(path)?;
         if let Some(variant) = args.variant {
-            config.variant = variant.name().to_string();
+            config.variant = variant;
         }
         write_atomic(&args.out.join("config.toml"), config.to_toml())?;
         let start = match &args.init {

@@ -122,6 +122,22 @@ pub fn student_t_quantile(p: f64, df: f64) -> f64 {
     0.5 * (low + high)
 }
 
+/// One-sided paired t-test: the p-value of "a is better than b on average".
+pub fn paired_t_test_greater(a: &[f64], b: &[f64]) -> f64 {
+    let n = a.len().min(b.len());
+    if n < 2 {
+        return 1.0;
+    }
+    let d: Vec<f64> = a.iter().zip(b).map(|(x, y)| x - y).collect();
+    let mean = d.iter().sum::<f64>() / n as f64;
+    let var = d.iter().map(|x| (x - mean) * (x - mean)).sum::<f64>() / (n - 1) as f64;
+    if var == 0.0 {
+        return if mean > 0.0 { 0.0 } else { 1.0 };
+    }
+    let t = mean / (var / n as f64).sqrt();
+    1.0 - student_t_cdf(t, (n - 1) as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -10,7 +10,8 @@ use burn::prelude::*;
 use crate::model::float_tensors;
 use c2t::model::decode::{decode, Selection};
 use c2t::model::store::from_bytes;
-use c2t::train::{paired_t_test_greater, TrainConfig};
+use c2t::stats::paired_t_test_greater;
+use c2t::train::TrainConfig;
 use c2t::{generate, EnvOptions, GeneratorConfig, Instance, Structure};
 
 const CONFIG: &str = r#"

@@ -35,9 +35,9 @@ use decoder::{Decoder, DecoderConfig, EncodedNodes, RoundInputs, RoundOutputs};
 use encoder::{Encoder, EncoderConfig, EncoderLayerConfig, LayerInspection};
 use features::NodeInputs;
 
-/// The network variants of the paper's comparison and ablation.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
-#[serde(rename_all = "kebab-case")]
+/// The network variants of the paper's comparison and ablation. In files and on the
+/// command line a variant is its [`name`](Variant::name).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
 pub enum Variant {
     /// The full model.
     C2tJa,
@@ -68,6 +68,19 @@ impl Variant {
 
     pub fn parse(text: &str) -> Result<Self, String> {
         crate::parse_name(text, &Self::ALL, Self::name, "model variant")
+    }
+}
+
+impl Serialize for Variant {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(self.name())
+    }
+}
+
+impl<'de> Deserialize<'de> for Variant {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        Variant::parse(&text).map_err(serde::de::Error::custom)
     }
 }
 

@@ -1,0 +1,96 @@
+//! The losses: REINFORCE with either baseline, and imitation of the search.
+
+use burn::prelude::*;
+
+use crate::instance::Instance;
+use crate::mdp::EnvOptions;
+use crate::model::decode::{
+    decode, teacher_log_probs_after, teacher_log_probs_side_by_side, DecodeError, Selection, TeacherScoring,
+};
+use crate::model::{PolicyConfig, PolicyNetwork};
+use crate::rng::{derive_seed, Rng};
+use crate::search::{improve_after, SearchOptions};
+
+use super::{completion_rates, TeacherStart, TrainConfig, TrainError};
+
+/// The REINFORCE loss: minus the mean of each episode's advantage times its
+/// log-probability (the advantages are constants, so no gradient flows through them).
+pub(super) fn reinforce_loss(advantages: &[f64], log_probs: Tensor<1>, device: &Device) -> Tensor<1> {
+    let advantages: Vec<f32> = advantages.iter().map(|&a| a as f32).collect();
+    let n = advantages.len();
+    Tensor::<1>::from_data(TensorData::new(advantages, [n]), device).mul(log_probs).neg().mean()
+}
+
+/// Each reward minus the mean of its group of `group` consecutive rewards: the advantages
+/// under a shared baseline, which sum to zero within every group.
+pub fn shared_advantages(rewards: &[f64], group: usize) -> Vec<f64> {
+    rewards
+        .chunks(group.max(1))
+        .flat_map(|g| {
+            let mean = g.iter().sum::<f64>() / g.len() as f64;
+            g.iter().map(move |r| r - mean)
+        })
+        .collect()
+}
+
+/// The imitation loss of a batch: the mean negative log-probability of the teacher's
+/// plans (the search from the greedy heuristic's or the policy's greedy plan, seeded per
+/// batch; under `policy-prefix` only the rounds after the policy's kept ones). Also returns
+/// the teacher's and the starting plans' completion rates.
+pub(super) fn imitation_loss(
+    config: &TrainConfig,
+    policy: &PolicyNetwork,
+    policy_config: &PolicyConfig,
+    instances: &[Instance],
+    offset: usize,
+    batch_seed: u64,
+    training: &Device,
+) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let options = EnvOptions::default();
+    let refs: Vec<&Instance> = instances.iter().collect();
+    let starts: Vec<crate::policy::Rollout> = match config.teacher_start {
+        TeacherStart::Greedy => instances
+            .iter()
+            .map(|instance| {
+                crate::policy::rollout(instance, options, &mut crate::policy::GreedyPolicy).map_err(DecodeError::from)
+            })
+            .collect::<Result<_, _>>()?,
+        // Decoded on the training device, so that BatchNorm normalizes with the batch's own
+        // statistics as in the loss's pass. In the middle of training the running
+        // statistics are those of the last rounds decoded (see `model::calibrate`): greedy
+        // decoding with them completed about 10 points fewer tasks than the calibrated
+        // policy, and the teacher would have corrected episodes the policy never plays.
+        TeacherStart::Policy | TeacherStart::PolicyPrefix => {
+            decode(policy, policy_config, &refs, options, Selection::Greedy, false, training)?.rollouts
+        }
+    };
+    let mut teachers = Vec::with_capacity(instances.len());
+    let mut greedy_rewards = Vec::with_capacity(instances.len());
+    let mut kept_rounds = Vec::with_capacity(instances.len());
+    for (i, (instance, start)) in instances.iter().zip(&starts).enumerate() {
+        let seed = derive_seed(batch_seed, (offset + i) as u64);
+        let search = SearchOptions { iterations: config.teacher_iterations, seed, ..Default::default() };
+        // Its own stream, so that the plain teacher's searches stay seeded as before.
+        let kept = match config.teacher_start {
+            TeacherStart::PolicyPrefix => Rng::seed_from(derive_seed(seed, 1)).below(start.trace.rounds.len().max(1)),
+            TeacherStart::Greedy | TeacherStart::Policy => 0,
+        };
+        teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
+        greedy_rewards.push(start.reward);
+        kept_rounds.push(kept);
+    }
+    let mut traces = Vec::with_capacity(instances.len());
+    for (instance, plan) in instances.iter().zip(&teachers) {
+        traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
+    }
+    let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
+    let log_probs = match config.teacher_scoring {
+        TeacherScoring::Rounds => teacher_log_probs_after,
+        TeacherScoring::SideBySide => teacher_log_probs_side_by_side,
+    }(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
+    Ok((
+        log_probs.neg().mean(),
+        completion_rates(instances, teacher_rewards.into_iter()),
+        completion_rates(instances, greedy_rewards.into_iter()),
+    ))
+}

@@ -1,0 +1,519 @@
+//! The trainer's unit tests.
+
+use burn::module::{Module, ModuleVisitor, Param};
+use burn::optim::GradientsParams;
+
+use super::*;
+use crate::generator::{generate, GeneratorConfig, Structure};
+use crate::model::decode::{transformed, TeacherOrder, TeacherScoring};
+
+/// `initial_state` under a lock, with every parameter read before the lock is let go.
+/// The backend draws initial weights lazily, at a parameter's first read, from one
+/// generator per process, and these tests run in parallel: without the lock a seed
+/// would not give the same network on every run.
+fn initial(config: &TrainConfig, device: &Device) -> TrainState {
+    struct Touch;
+    impl ModuleVisitor for Touch {
+        fn visit_float<const D: usize>(&mut self, param: &Param<Tensor<D>>) {
+            let _ = param.val();
+        }
+    }
+    static LOCK: std::sync::Mutex<()> = std::sync::Mutex::new(());
+    let _guard = LOCK.lock().unwrap_or_else(std::sync::PoisonError::into_inner);
+    let state = initial_state(config, device).unwrap();
+    state.policy.visit(&mut Touch);
+    state.baseline.visit(&mut Touch);
+    state
+}
+
+const CONFIG: &str = r#"
+seed = 5
+batch_size = 6
+workers = 2
+teacher_iterations = 10
+
+[model]
+d_model = 16
+n_heads = 2
+d_ff = 32
+n_layers = 1
+
+[[data]]
+structure = "mixed"
+tasks = 10
+uavs = 2
+range = 1.8
+"#;
+
+/// A family the untrained network plays badly and a small one can learn: 20 tasks, 2
+/// UAVs and a short range, so that the order of the tasks decides how many get done.
+/// BASELINE, RATE, BATCH and EPOCHS are filled in by each test.
+const LEARNABLE: &str = r#"
+seed = 21
+epochs = EPOCHS
+instances_per_epoch = 256
+batch_size = BATCH
+validation_instances = 64
+learning_rate = RATE
+baseline = "BASELINE"
+
+[model]
+d_model = 32
+n_heads = 2
+d_ff = 64
+n_layers = 1
+
+[[data]]
+structure = "mixed"
+tasks = 20
+uavs = 2
+range = 1.5
+"#;
+
+/// Points of validation ATCR the learning test asks for over the untrained network.
+const LEARNING_MARGIN: f64 = 5.0;
+
+/// Two workers on their threads give exactly the loss, rates and gradients of the two
+/// shares computed one after the other on this thread and summed in order, for both
+/// phases; and a gradient reaches every parameter that a one-worker step reaches.
+#[test]
+fn data_parallel_workers_sum_their_shares_exactly() {
+    let config = TrainConfig::from_toml(CONFIG).unwrap();
+    let device = Device::flex();
+    let state = initial(&config, &device);
+    let policy_config = config.policy_config().unwrap();
+    let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
+    let instances = training_batch(&config, 1, 0).unwrap();
+    let shared = TrainConfig { baseline: BaselineKind::Shared, shared_views: 3, ..config.clone() };
+    for (imitation, config) in [(true, &config), (false, &config), (false, &shared)] {
+        let step = BatchStep {
+            config,
+            policy_config: &policy_config,
+            baseline: &state.baseline,
+            imitation,
+            batch_seed: 77,
+            training: &training,
+            inference: &inference,
+        };
+        let StepResult { loss, grads, rates, baseline_rates } = step.run(&state.policy, &instances).unwrap();
+
+        let (first, second) = instances.split_at(3);
+        let a = step.share(&state.policy.valid().train(), first, 0, 6).unwrap();
+        let b = step.share(&state.policy.valid().train(), second, 3, 6).unwrap();
+        assert_eq!(loss, a.loss + b.loss, "imitation {imitation}");
+        assert_eq!(rates, [a.rates, b.rates].concat());
+        assert_eq!(baseline_rates, [a.baseline_rates, b.baseline_rates].concat());
+        let mut sum = GradSum { parts: vec![a.grads, b.grads], sum: GradientsParams::new() };
+        state.policy.visit(&mut sum);
+        let expected = crate::model::gradients(&state.policy, &sum.sum);
+        let got = crate::model::gradients(&state.policy, &grads);
+        assert_eq!(got, expected, "imitation {imitation}");
+
+        let single = TrainConfig { workers: 1, ..(*config).clone() };
+        let one = BatchStep { config: &single, ..step };
+        let one_grads = one.run(&state.policy.valid().train(), &instances).unwrap().grads;
+        let reached = crate::model::gradients(&state.policy, &one_grads);
+        assert_eq!(reached.len(), got.len());
+        assert!(!got.is_empty());
+    }
+    assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 7"))
+        .unwrap_err()
+        .to_string()
+        .contains("must not exceed batch_size"));
+    assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "shared_views = 9"))
+        .unwrap_err()
+        .to_string()
+        .contains("between 2 and 8"));
+    assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 0"))
+        .unwrap_err()
+        .to_string()
+        .contains("workers must be at least 1"));
+}
+
+/// The log-probability `policy` gives each episode (its trace's picks, in the order
+/// they were made), scored on the training device as the loss scores it.
+fn episode_log_probs(
+    policy: &PolicyNetwork,
+    policy_config: &PolicyConfig,
+    views: &[Instance],
+    rollouts: &[crate::policy::Rollout],
+    device: &Device,
+) -> Vec<f64> {
+    let refs: Vec<&Instance> = views.iter().collect();
+    let traces: Vec<crate::plan::Trace> = rollouts.iter().map(|r| r.trace.clone()).collect();
+    let log_probs =
+        crate::model::decode::teacher_log_probs(policy, policy_config, &refs, &traces, TeacherOrder::Trace, device)
+            .unwrap();
+    log_probs.detach().into_data().try_to_vec::<f32>().unwrap().into_iter().map(f64::from).collect()
+}
+
+/// One REINFORCE step moves probability towards the episodes that beat their baseline.
+/// With the shared baseline, the step's own sampled episodes change log-probability so
+/// that their advantage-weighted sum rises and the episodes above their instance's mean
+/// gain more than those below it. And one episode alone, given a positive advantage,
+/// becomes more likely, given a negative one less. A flipped sign, or a loss whose
+/// gradient does not reach the policy, fails this.
+#[test]
+fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
+    let views_per = 4;
+    let device = Device::flex();
+    let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
+    // A network whose sampled episodes differ in reward: an untrained one may send
+    // every UAV home at once. Seeds are tried in order, so the test is the same every run.
+    let (config, state, instances, views, sampled, advantages) = (0..32)
+        .find_map(|seed| {
+            let text = LEARNABLE
+                .replace("seed = 21", &format!("seed = {seed}"))
+                .replace("BASELINE", "shared")
+                .replace("RATE", "1e-3")
+                .replace("BATCH", "4")
+                .replace("EPOCHS", "1")
+                .replace("validation_instances = 64", "validation_instances = 4");
+            let config = TrainConfig::from_toml(&format!("shared_views = {views_per}\n{text}")).unwrap();
+            let state = initial(&config, &device);
+            let instances = training_batch(&config, 1, 0).unwrap();
+            let views: Vec<Instance> =
+                instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
+            let refs: Vec<&Instance> = views.iter().collect();
+            let policy_config = config.policy_config().unwrap();
+            let sampling = Selection::SampleSeeded(derive_seed(11, 0));
+            let sampled =
+                decode(&state.policy, &policy_config, &refs, EnvOptions::default(), sampling, false, &training)
+                    .unwrap();
+            let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
+            let advantages = shared_advantages(&rates, views_per);
+            let mixed = advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9);
+            mixed.then_some((config, state, instances, views, sampled, advantages))
+        })
+        .expect("one of 32 seeds gives episodes of different rewards");
+    let policy_config = config.policy_config().unwrap();
+    let step = BatchStep {
+        config: &config,
+        policy_config: &policy_config,
+        baseline: &state.baseline,
+        imitation: false,
+        batch_seed: 11,
+        training: &training,
+        inference: &inference,
+    };
+    let before = episode_log_probs(&state.policy, &policy_config, &views, &sampled.rollouts, &training);
+    let StepResult { grads, baseline_rates: means, .. } = step.run(&state.policy, &instances).unwrap();
+    let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
+    let expected_means: Vec<f64> = rates.chunks(views_per).map(|g| g.iter().sum::<f64>() / g.len() as f64).collect();
+    assert_eq!(means, expected_means, "the step sampled other episodes than the test replays");
+    let TrainState { policy, mut optimizer, .. } = state.clone();
+    let policy = optimizer.step(config.learning_rate, policy, grads);
+    let after = episode_log_probs(&policy, &policy_config, &views, &sampled.rollouts, &training);
+    let change: Vec<f64> = after.iter().zip(&before).map(|(a, b)| a - b).collect();
+    let weighted: f64 = advantages.iter().zip(&change).map(|(a, c)| a * c).sum();
+    assert!(
+        weighted > 0.0,
+        "the advantage-weighted log-probability fell: {weighted} (advantages {advantages:?}, changes {change:?})"
+    );
+    let mean_change = |above: bool| {
+        let picked: Vec<f64> = advantages
+            .iter()
+            .zip(&change)
+            .filter(|(a, _)| if above { **a > 1e-9 } else { **a < -1e-9 })
+            .map(|(_, c)| *c)
+            .collect();
+        picked.iter().sum::<f64>() / picked.len() as f64
+    };
+    assert!(
+        mean_change(true) > mean_change(false),
+        "above-baseline episodes gained {} and below-baseline ones {}",
+        mean_change(true),
+        mean_change(false)
+    );
+
+    for sign in [1.0, -1.0] {
+        let one = &views[..1];
+        let single = step.decode(&state.policy, &[&one[0]], Selection::SampleSeeded(5), &training).unwrap();
+        let before = episode_log_probs(&state.policy, &policy_config, one, &single.rollouts, &training)[0];
+        let loss = reinforce_loss(&[sign], single.log_probs, &training);
+        let grads = GradientsParams::from_grads(loss.backward(), &state.policy);
+        let TrainState { policy, mut optimizer, .. } = state.clone();
+        let policy = optimizer.step(config.learning_rate, policy, grads);
+        let after = episode_log_probs(&policy, &policy_config, one, &single.rollouts, &training)[0];
+        assert!(
+            (after - before) * sign > 0.0,
+            "advantage {sign}: the episode's log-probability went from {before} to {after}"
+        );
+    }
+}
+
+/// A spec of single values draws exactly the instances it always drew (no draws are
+/// spent on its fields); a spec of ranges and lists gives each batch its own size,
+/// team, layout and base, shared by the batch's instances and within the ranges; bad
+/// ranges and lists are refused with the entry named.
+#[test]
+fn data_specs_draw_a_configuration_per_batch() {
+    let fixed = TrainConfig::from_toml(CONFIG).unwrap();
+    let batch = training_batch(&fixed, 2, 1).unwrap();
+    let stream = derive_seed(fixed.seed, 2 << 32 | 1);
+    let expected: Vec<Instance> = (0..batch.len() as u64)
+        .map(|i| generate(&GeneratorConfig::new(Structure::Mixed, 10, 2, 1.8), stream, i).unwrap())
+        .collect();
+    assert_eq!(batch, expected);
+
+    let wide = CONFIG.replace(
+        "structure = \"mixed\"\ntasks = 10\nuavs = 2\nrange = 1.8",
+        "structure = [\"mixed\", \"long-chain\"]\ntasks = [8, 30]\nuavs = [1, 4]\nrange = [1.0, 2.5]\nlayout = [\"disk\", \"square\", \"clusters\", \"ring\"]\nbase = [\"annulus\", \"anywhere\"]\ndeps = [0.0, 1.0]\ndepth = [2, 6]",
+    );
+    let config = TrainConfig::from_toml(&wide).unwrap();
+    assert_eq!(TrainConfig::from_toml(&config.to_toml()).unwrap(), config, "a wide spec round-trips through TOML");
+    let mut sizes = Vec::new();
+    let mut names = Vec::new();
+    for b in 0..24 {
+        let batch = training_batch(&config, 1, b).unwrap();
+        let (tasks, uavs) = (batch[0].num_tasks(), batch[0].num_uavs());
+        assert!(batch.iter().all(|i| i.num_tasks() == tasks && i.num_uavs() == uavs), "batch {b} mixes sizes");
+        assert!((8..=30).contains(&tasks) && (1..=4).contains(&uavs), "batch {b}: T{tasks}U{uavs}");
+        let range = batch[0].uavs()[0].range;
+        assert!((1.0..=2.5).contains(&range), "batch {b}: range {range}");
+        sizes.push((tasks, uavs));
+        names.push(batch[0].name().to_string());
+    }
+    sizes.sort_unstable();
+    sizes.dedup();
+    assert!(sizes.len() > 10, "24 batches drew only {sizes:?}");
+    for word in ["-square", "-clusters", "-ring", "-base-anywhere", "long-chain"] {
+        assert!(names.iter().any(|n| n.contains(word)), "no batch drew {word}: {names:?}");
+    }
+    let validation = validation_set(&config).unwrap();
+    let mut validation_sizes: Vec<usize> = validation.iter().map(|i| i.num_tasks()).collect();
+    validation_sizes.dedup();
+    assert!(validation_sizes.len() > 1, "the validation set draws its instances from the spec too");
+
+    for (bad, says) in [
+        ("tasks = [30, 8]", "data[0]: tasks: [30, 8] is not a range"),
+        ("layout = []", "data[0]: layout: the list is empty"),
+        ("deps = 1.5", "data[0]: deps must lie from 0 to 1"),
+        ("depth = 0", "data[0]: depth must be at least 1"),
+        ("base = \"moon\"", "unknown base placement"),
+    ] {
+        let text = if bad.starts_with("tasks") {
+            CONFIG.replace("tasks = 10", bad)
+        } else {
+            CONFIG.replace("range = 1.8", &format!("range = 1.8\n{bad}"))
+        };
+        let err = TrainConfig::from_toml(&text).unwrap_err().to_string();
+        assert!(err.contains(says), "{bad}: {err}");
+    }
+}
+
+/// Records each epoch's validation ATCR; keeps no files.
+struct Recorder(Vec<f64>);
+
+impl TrainObserver for Recorder {
+    fn now(&self) -> f64 {
+        0.0
+    }
+    fn batch_done(&mut self, _: BatchProgress) {}
+    fn epoch_done(&mut self, _: &TrainConfig, _: &TrainState, record: &EpochRecord) -> Result<(), TrainError> {
+        self.0.push(record.validation_atcr);
+        Ok(())
+    }
+}
+
+/// REINFORCE learns: on a small family where the order of the tasks decides how many
+/// get done within the range, a few seeded epochs of either baseline raise the greedy
+/// validation ATCR by a clear margin over the untrained network's on the same set.
+/// (Measured: from 37.3 to 45.9 with the greedy rollout, to 51.7 with the shared
+/// baseline; the greedy heuristic scores about 56 on this family and the search 70.)
+#[test]
+fn reinforce_learns_a_learnable_family_with_either_baseline() {
+    for (baseline, rate, batch, epochs) in [("greedy-rollout", "2e-3", "128", "24"), ("shared", "3e-3", "32", "12")] {
+        let text = LEARNABLE
+            .replace("BASELINE", baseline)
+            .replace("RATE", rate)
+            .replace("BATCH", batch)
+            .replace("EPOCHS", epochs);
+        let config = TrainConfig::from_toml(&text).unwrap();
+        let device = Device::flex();
+        let state = initial(&config, &device);
+        // The initial state's baseline is the untrained network, validated greedily.
+        let untrained = 100.0 * state.baseline_validation.iter().sum::<f64>() / state.baseline_validation.len() as f64;
+        let mut recorder = Recorder(Vec::new());
+        train(&config, state, &device, &mut recorder).unwrap();
+        let best = recorder.0.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        assert!(
+            best >= untrained + LEARNING_MARGIN,
+            "{baseline}: validation ATCR {:?} against {untrained:.2} untrained",
+            recorder.0
+        );
+    }
+}
+
+/// `teacher_scoring = "side-by-side"` gives the imitation loss of scoring round by
+/// round (up to the order of the sums), and is refused without frozen statistics.
+#[test]
+fn imitation_scored_side_by_side_is_imitation_scored_by_rounds() {
+    let frozen = CONFIG.replace("[model]", "[model]\nfrozen_decoder_statistics = true");
+    let rounds = TrainConfig::from_toml(&frozen).unwrap();
+    let side = TrainConfig::from_toml(&frozen.replace("workers = 2", "teacher_scoring = \"side-by-side\"")).unwrap();
+    assert_eq!(side.teacher_scoring, TeacherScoring::SideBySide);
+    let device = Device::flex();
+    let state = initial(&rounds, &device);
+    let policy_config = rounds.policy_config().unwrap();
+    let instances = training_batch(&rounds, 1, 0).unwrap();
+    let autodiff = device.clone().autodiff();
+    let loss = |config: &TrainConfig| -> f32 {
+        imitation_loss(config, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap().0.into_scalar()
+    };
+    let (a, b) = (loss(&rounds), loss(&side));
+    assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} against {b}");
+    let err = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_scoring = \"side-by-side\""))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("needs [model] frozen_decoder_statistics = true"), "{err}");
+}
+
+/// The largest distance of any layer's channel weights from equal weights.
+fn channel_spread(policy: &PolicyNetwork) -> f64 {
+    let weights = policy.encoder.channel_weights();
+    let channels = weights[0].dims()[0] as f64;
+    weights
+        .into_iter()
+        .flat_map(|w| w.into_data().try_to_vec::<f32>().unwrap())
+        .map(|w| (f64::from(w) - 1.0 / channels).abs())
+        .fold(0.0, f64::max)
+}
+
+/// The CGA channel weights move when their logits are scaled. On deep chains (every
+/// task an anchor, chains of up to 7 hops), where the successor and predecessor
+/// channels carry what the precedence masks depend on, a small network imitates the
+/// search for a few epochs. With the paper's parametrization the channel weights stay
+/// within a few thousandths of equal weights, because Adam moves a parameter by about
+/// the learning rate per step; with the logits scaled by 100 they leave them. (Measured
+/// with 16 epochs: spreads 0.002 and 0.086; the teacher's imitation loss on unseen
+/// batches was 104.07 with the learned weights and 104.14 with equal ones, see
+/// docs/TRAINING.md.)
+#[test]
+fn the_channel_weights_move_on_deep_chains_when_their_logits_are_scaled() {
+    let text = |scale: f64| {
+        format!(
+            r#"
+seed = 3
+epochs = 8
+imitation_epochs = 8
+instances_per_epoch = 256
+batch_size = 32
+validation_instances = 8
+learning_rate = 1e-3
+teacher_iterations = 20
+
+[model]
+d_model = 32
+n_heads = 2
+d_ff = 64
+n_layers = 1
+logit_scale = {scale}
+
+[[data]]
+structure = "long-chain"
+tasks = 20
+uavs = 2
+range = 2.0
+deps = 1.0
+depth = 7
+"#
+        )
+    };
+    let device = Device::flex();
+    let mut spreads = Vec::new();
+    for scale in [1.0, 100.0] {
+        let config = TrainConfig::from_toml(&text(scale)).unwrap();
+        let state = initial(&config, &device);
+        assert!(channel_spread(&state.policy) < 1e-6);
+        let state = train(&config, state, &device, &mut Recorder(Vec::new())).unwrap();
+        spreads.push(channel_spread(&state.policy));
+    }
+    assert!(spreads[0] < 0.01, "the paper's logits moved {:.4}", spreads[0]);
+    assert!(spreads[1] > 0.05, "the scaled logits moved only {:.4}", spreads[1]);
+}
+
+/// Started from the policy's own greedy plans, whole or after some of their rounds,
+/// the teacher is never worse than them.
+#[test]
+fn a_teacher_started_from_the_policy_never_trails_the_policy() {
+    for (name, start) in [("policy", TeacherStart::Policy), ("policy-prefix", TeacherStart::PolicyPrefix)] {
+        let config =
+            TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("teacher_start = \"{name}\""))).unwrap();
+        assert_eq!(config.teacher_start, start);
+        let device = Device::flex();
+        let state = initial(&config, &device);
+        let policy_config = config.policy_config().unwrap();
+        let instances = training_batch(&config, 1, 0).unwrap();
+        // The policy's greedy plans with batch statistics, as in training.
+        let autodiff = device.clone().autodiff();
+        let refs: Vec<&Instance> = instances.iter().collect();
+        let policy = state.policy.valid().train();
+        let decoded =
+            decode(&policy, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff).unwrap();
+        let own = completion_rates(&instances, decoded.rollouts.iter().map(|r| r.reward));
+        let (loss, teacher, start) =
+            imitation_loss(&config, &policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        assert_eq!(start, own, "{name}");
+        assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{name}: {teacher:?} against {start:?}");
+        let loss: f32 = loss.into_scalar();
+        assert!(loss.is_finite() && loss > 0.0, "{name}: loss {loss}");
+    }
+    let bad =
+        TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
+    assert!(bad.contains("unknown variant `oracle`"), "{bad}");
+}
+
+/// The two teacher orders score the same teacher plans (the same search, seeded the
+/// same way) and differ only in the loss: the set's probability is above one order's.
+#[test]
+fn imitation_scores_the_teacher_in_the_configured_order() {
+    let trace = TrainConfig::from_toml(CONFIG).unwrap();
+    assert_eq!(trace.teacher_order, TeacherOrder::Trace);
+    let set = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"policy\"")).unwrap();
+    assert_eq!(set.teacher_order, TeacherOrder::Policy);
+    let device = Device::flex();
+    let state = initial(&trace, &device);
+    let policy_config = trace.policy_config().unwrap();
+    let instances = training_batch(&trace, 1, 0).unwrap();
+    let autodiff = device.clone().autodiff();
+    let (loss_trace, teacher_trace, _) =
+        imitation_loss(&trace, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+    let (loss_set, teacher_set, _) =
+        imitation_loss(&set, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+    assert_eq!(teacher_trace, teacher_set);
+    let (loss_trace, loss_set): (f32, f32) = (loss_trace.into_scalar(), loss_set.into_scalar());
+    assert!(loss_set < loss_trace, "set {loss_set}, trace order {loss_trace}");
+    let bad =
+        TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_order = \"random\"")).unwrap_err().to_string();
+    assert!(bad.contains("unknown variant `random`"), "{bad}");
+}
+
+/// Weight averaging is off unless asked for, and a decay outside [0, 1) is refused.
+#[test]
+fn weight_averaging_is_configured_with_a_decay_below_one() {
+    let plain = TrainConfig::from_toml(CONFIG).unwrap();
+    assert!(initial(&plain, &Device::flex()).average.is_none());
+    let averaged = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "average_decay = 0.99")).unwrap();
+    assert!(initial(&averaged, &Device::flex()).average.is_some());
+    for bad in ["1.0", "-0.5"] {
+        let error = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("average_decay = {bad}")))
+            .unwrap_err()
+            .to_string();
+        assert!(error.contains("average_decay") && error.contains("below 1"), "{error}");
+    }
+}
+
+/// Shared-baseline advantages are each reward minus its group's mean, so they sum to
+/// zero within every group.
+#[test]
+fn shared_advantages_sum_to_zero_within_each_instance() {
+    let rewards = [0.5, 0.7, 0.9, 0.2, 0.2, 0.2, 1.0, 0.0, 0.5];
+    let advantages = shared_advantages(&rewards, 3);
+    assert_eq!(advantages.len(), rewards.len());
+    for group in advantages.chunks(3) {
+        assert!(group.iter().sum::<f64>().abs() < 1e-12, "{group:?}");
+    }
+    assert!((advantages[0] + 0.2).abs() < 1e-12 && (advantages[2] - 0.2).abs() < 1e-12);
+    assert!(advantages[3..6].iter().all(|a| a.abs() < 1e-12), "equal rewards have no advantage");
+}
