@@ -5,6 +5,7 @@
 // worker (worker.js) runs the solvers.
 import init, * as core from '../pkg/c2t_web.js';
 import { MapView } from './map.js';
+import { animationWebm, picturePng, pictureSvg } from './picture.js';
 import { timeline, remainingAt, colour } from './timeline.js';
 import * as edit from './editor.js';
 import { renderLayers, renderNode, renderRound } from './attention.js';
@@ -391,8 +392,9 @@ async function plan() {
 
 // ---------------------------------------------------------------- files
 
-function download(name, text) {
-  const url = URL.createObjectURL(new Blob([text], { type: 'application/json' }));
+// Hands `data` (text or a Blob) to the browser as a file to save.
+function download(name, data, type = 'application/json') {
+  const url = URL.createObjectURL(data instanceof Blob ? data : new Blob([data], { type }));
   const a = document.createElement('a');
   a.href = url;
   a.download = name;
@@ -544,21 +546,61 @@ function play() {
 
 // ---------------------------------------------------------------- rendering
 
-function drawMap() {
+// What the map shows now: the instance, the plan on screen and the one compared, the
+// round, the selection and its highlights.
+function mapState() {
   const instance = screen.preview ?? work.instance;
   const entry = shownPlan();
   const compare = work.plans[work.compare] && work.compare !== work.shown ? work.plans[work.compare] : null;
-  const highlights = renderNodeView(entry?.result.inspection);
-  mapView.draw({
+  return {
     instance,
     line: screen.preview ? null : lineOf(entry),
     compare: screen.preview ? null : lineOf(compare),
     t: screen.t,
     selected: screen.selected,
     labels: screen.labels,
-    highlights,
+    highlights: renderNodeView(entry?.result.inspection),
+  };
+}
+
+function drawMap() {
+  mapView.draw({
+    ...mapState(),
     link: screen.drag?.kind === 'link' ? { from: screen.drag.from, to: screen.drag.to } : null,
   });
+}
+
+// Records the plan on screen from start to end as a WebM video and saves it.
+async function saveAnimation() {
+  const entry = shownPlan();
+  if (!entry) return say('There is no plan to animate yet.');
+  const button = $('save-webm');
+  button.disabled = true;
+  try {
+    const view = { ...mapState(), compare: null };
+    const video = await animationWebm(view, entry.label, mapView.size, (round, rounds) => {
+      say(`Recording the animation: round ${round} of ${rounds}.`);
+    });
+    download(`${work.instance.name || 'instance'}-plan.webm`, video, 'video/webm');
+    say('The animation is saved.');
+  } catch (error) {
+    say(`The animation could not be recorded: ${errorText(error)}`, 'error');
+  } finally {
+    button.disabled = false;
+  }
+}
+
+// Saves the map at the round on screen, with its caption, as PNG or SVG.
+async function savePicture(kind) {
+  const view = mapState();
+  const label = shownPlan()?.label ?? 'No plan';
+  const name = `${work.instance.name || 'instance'}-round-${Math.floor(screen.t)}.${kind}`;
+  try {
+    if (kind === 'svg') download(name, pictureSvg(view, label, mapView.size), 'image/svg+xml');
+    else download(name, await picturePng(view, label, mapView.size), 'image/png');
+  } catch (error) {
+    say(`The picture could not be made: ${errorText(error)}`, 'error');
+  }
 }
 
 // What the views below the map last showed, so that the animation, which redraws the map
@@ -854,6 +896,9 @@ function wire() {
       say(errorText(error), 'error');
     }
   });
+  $('save-png').addEventListener('click', () => savePicture('png'));
+  $('save-svg').addEventListener('click', () => savePicture('svg'));
+  $('save-webm').addEventListener('click', saveAnimation);
   $('export-plan').addEventListener('click', () => {
     const entry = shownPlan();
     if (!entry) return say('There is no plan to save yet.');

@@ -442,6 +442,54 @@ test('AM-joint and the search plan, files save as the CLI writes them and open a
   assert.deepEqual(page.errors, []);
 });
 
+// Pictures for slides: the map at the round on screen with its caption, as SVG (the same
+// drawing as the canvas: a circle per task, the caption's ATCR at that round) and as PNG
+// (the map's width, the caption below it).
+test('the map at a round saves as an SVG and a PNG picture with its caption, and the plan as a WebM video', async () => {
+  const page = await launch(['--disable-gpu']);
+  await open(page);
+  await generate(page, 'T20U2', 5);
+  const instance = join(scratch, 'T20U2-5.json');
+  writeFileSync(instance, cli(['generate', '--preset', 'T20U2', '--seed', '5']));
+  const plan = join(scratch, 'T20U2-5-greedy.json');
+  writeFileSync(plan, cli(['solve', instance, '--solver', 'greedy']));
+  const atcr = /ATCR (\d+\.\d\d)%/.exec(cli(['validate', instance, plan]))[1];
+  await planWith(page, 'greedy');
+  await page.click('#start');
+  for (let k = 0; k < 3; k++) await page.click('#forward');
+  await page.waitForFunction(() => document.getElementById('round-label').textContent.startsWith('Round 3 '));
+
+  const [svgDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-svg')]);
+  assert.match(svgDownload.suggestedFilename(), /^T20U2-mixed-5-0-round-3\.svg$/);
+  const svgPath = join(scratch, 'picture.svg');
+  await svgDownload.saveAs(svgPath);
+  const svg = readFileSync(svgPath, 'utf8');
+  assert.match(svg, /^<\?xml[^>]*>\s*<svg xmlns="http:\/\/www\.w3\.org\/2000\/svg" width="760" height="864"/);
+  // One circle per task (no task is selected, so no selection ring).
+  assert.equal((svg.match(/<circle /g) || []).length, 20, 'a circle per task');
+  assert.match(svg, /Greedy[^<]*, round 3 of \d+: \d+ tasks done, ATCR \d+\.\d\d%/);
+  assert.ok(svg.includes(`ATCR ${atcr}%)`), `the caption's whole-plan ATCR is the CLI's ${atcr}%`);
+  for (const u of [0, 1]) assert.ok(svg.includes(`>UAV ${u}</text>`), `the legend names UAV ${u}`);
+
+  const [pngDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-png')]);
+  const pngPath = join(scratch, 'picture.png');
+  await pngDownload.saveAs(pngPath);
+  const png = readFileSync(pngPath);
+  assert.deepEqual([...png.subarray(0, 8)], [0x89, 0x50, 0x4e, 0x47, 0x0d, 0x0a, 0x1a, 0x0a], 'a PNG file');
+  assert.deepEqual([png.readUInt32BE(16), png.readUInt32BE(20)], [760, 864], 'the map\'s width, the caption below');
+
+  // The whole plan as a video, recorded in real time (a few seconds for these rounds).
+  const [webmDownload] = await Promise.all([page.waitForEvent('download', { timeout: 60000 }), page.click('#save-webm')]);
+  assert.match(webmDownload.suggestedFilename(), /^T20U2-mixed-5-0-plan\.webm$/);
+  const webmPath = join(scratch, 'plan.webm');
+  await webmDownload.saveAs(webmPath);
+  const webm = readFileSync(webmPath);
+  assert.deepEqual([...webm.subarray(0, 4)], [0x1a, 0x45, 0xdf, 0xa3], 'a WebM (EBML) file');
+  assert.ok(webm.length > 10000, `the video has frames (${webm.length} bytes)`);
+  assert.match(await page.textContent('#status'), /The animation is saved/);
+  assert.deepEqual(page.errors, []);
+});
+
 test('the model plans on WebGPU, and the plan is the CPU\'s', async () => {
   const page = await launch(
     ['--enable-unsafe-webgpu', '--enable-features=Vulkan', '--use-vulkan=swiftshader', '--use-angle=vulkan'],
