@@ -633,6 +633,7 @@ function renderPlayback() {
   $('scrubber').max = String(total);
   $('scrubber').value = String(round);
   $('round-label').textContent = `Round ${round} of ${total}`;
+  renderNarration();
   $('play').textContent = screen.playing ? 'Pause' : 'Play';
   const line = lineOf(shownPlan());
   const bars = $('range-bars');
@@ -694,6 +695,53 @@ function whyText(task, status, round) {
       const reasons = returned.length === status.reasons.length ? ['every UAV is back at the base'] : status.reasons.filter((r) => r.reason !== 'returned').map(reasonText);
       return `Task ${task} cannot be taken in round ${round}: ${reasons.join('; ')}.`;
     }
+  }
+}
+
+// One sentence on the round about to be played (the one after the round shown): each UAV's
+// move, with the model's probability of it when the plan is a model's, and a task that
+// waits for prerequisites, preferring one whose prerequisite is taken in this round.
+function narration(entry, round) {
+  const { trace } = entry.result;
+  if (round > trace.rounds.length) {
+    const m = entry.result.report.metrics;
+    return `The plan is over after ${trace.rounds.length} rounds: ${m.tasks_done} of ${m.tasks} tasks done, ATCR ${m.atcr.toFixed(2)}%.`;
+  }
+  const step = trace.rounds[round - 1];
+  const picks = entry.result.inspection?.rounds?.[round - 1]?.picks ?? [];
+  const p = (uav, node) => {
+    const pick = picks.find((k) => k.uav === uav && k.node === node);
+    return pick ? ` (p ${pick.probabilities[uav][node].toFixed(2)})` : '';
+  };
+  const moves = step.assignments.map(([uav, node]) => `${node === 0 ? `UAV ${uav} heads home` : `UAV ${uav} takes task ${node}`}${p(uav, node)}`);
+  const taking = new Set(step.assignments.map(([, node]) => node));
+  const locked = statusesAt(entry, round)
+    .map((status, k) => ({ task: k + 1, missing: status.state === 'held' ? status.reasons.find((r) => r.reason === 'locked')?.missing : null }))
+    .filter((held) => held.missing);
+  const unlocking = locked.find((held) => held.missing.some((m) => taking.has(m))) ?? locked[0];
+  const waits = unlocking
+    ? `; task ${unlocking.task} waits for task${unlocking.missing.length > 1 ? 's' : ''} ${list(unlocking.missing)}`
+      + (locked.length > 1 ? `, one of ${locked.length} tasks waiting for prerequisites` : '')
+    : '';
+  return `Round ${round}: ${list(moves)}${waits}.`;
+}
+
+let narrated = { entry: null, round: -1 };
+
+function renderNarration() {
+  const line = $('narration');
+  const entry = shownPlan();
+  const round = Math.floor(screen.t + 1e-9) + 1;
+  if (narrated.entry === entry && narrated.round === round) return;
+  narrated = { entry, round };
+  if (!entry || !work.instance) {
+    line.textContent = '';
+    return;
+  }
+  try {
+    line.textContent = narration(entry, round);
+  } catch (error) {
+    line.textContent = `No narration: ${errorText(error)}`;
   }
 }
 

@@ -120,6 +120,9 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   const report = JSON.parse(cli(['validate', instance, plan, '--json']));
   assert.ok(summary.includes(`ATCR ${report.metrics.atcr.toFixed(2)}%, ${report.metrics.tasks_done} of 50 tasks, ${report.metrics.rounds} rounds`), `page: ${summary}; CLI: ${JSON.stringify(report.metrics)}`);
 
+  // The narration gives the model's probability of each move.
+  assert.match(await page.textContent('#narration'), /^Round 1: UAV \d+ takes task \d+ \(p \d\.\d\d\)/);
+
   // The attention views come with the model's plan.
   assert.equal(await page.locator('#layers figure.layer').count(), 3);
   assert.equal(await page.locator('#round-view canvas.heatmap').count(), 1);
@@ -458,6 +461,11 @@ test('the map at a round saves as an SVG and a PNG picture with its caption, and
   await page.click('#start');
   for (let k = 0; k < 3; k++) await page.click('#forward');
   await page.waitForFunction(() => document.getElementById('round-label').textContent.startsWith('Round 3 '));
+  // The narration tells the round about to be played, the CLI trace's round 4.
+  const trace = JSON.parse(cli(['solve', instance, '--solver', 'greedy', '--trace']));
+  const moves = trace.rounds[3].assignments.map(([uav, node]) => (node === 0 ? `UAV ${uav} heads home` : `UAV ${uav} takes task ${node}`));
+  const told = await page.textContent('#narration');
+  assert.ok(told.startsWith(`Round 4: ${moves.join(' and ')}`), `narration: ${told}; trace: ${moves}`);
 
   const [svgDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-svg')]);
   assert.match(svgDownload.suggestedFilename(), /^T20U2-mixed-5-0-round-3\.svg$/);
