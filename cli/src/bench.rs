@@ -104,7 +104,7 @@ fn solver_of(method: &Method, device: DeviceChoice) -> Result<Solver> {
         MethodKind::Exact => Solver::exact(method.time_limit, None)?,
         MethodKind::Model { file, samples, symmetries } => Solver::Model(
             Box::new(load_model(Path::new(file), device)?),
-            InferenceOptions { samples: *samples, symmetries: *symmetries },
+            InferenceOptions { samples: *samples, symmetries: *symmetries, seed: 0 },
         ),
     })
 }

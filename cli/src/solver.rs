@@ -41,7 +41,7 @@ pub struct SolverArgs {
     /// With `--solver search`: start from this plan (a model's, say) instead of the greedy one.
     #[arg(long)]
     pub warm_start: Option<PathBuf>,
-    /// Seed of randomized solvers.
+    /// Seed of randomized solvers (the random policy, the search, and a model's samples).
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
     /// Partial observability: tasks become known within this distance of the base or a UAV.
@@ -107,7 +107,7 @@ impl SolverArgs {
                 let Some(model) = model else {
                     bail!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)")
                 };
-                let options = InferenceOptions { samples: self.samples, symmetries: self.symmetries };
+                let options = InferenceOptions { samples: self.samples, symmetries: self.symmetries, seed };
                 Solver::Model(Box::new(model.clone()), options)
             }
         })

@@ -18,8 +18,9 @@ use std::collections::BTreeMap;
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
-use c2t::model::decode::{decode, transformed, Selection};
+use c2t::model::decode::{decode, Selection};
 use c2t::model::store::from_bytes;
+use c2t::symmetry::transformed;
 use c2t::train::shared_advantages;
 use c2t::{generate, EnvOptions, GeneratorConfig, Instance, Structure};
 
@@ -73,7 +74,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             &header.config,
             &refs,
             EnvOptions::default(),
-            Selection::SampleSeeded(b as u64),
+            Selection::Sample(b as u64),
             false,
             &autodiff,
         )?;

@@ -29,6 +29,7 @@ pub mod rng;
 pub mod search;
 pub mod solve;
 pub mod stats;
+pub mod symmetry;
 #[cfg(feature = "model")]
 pub mod train;
 pub mod validate;

@@ -333,7 +333,7 @@ impl Planner {
         };
         let model = Rc::clone(&self.model);
         Ok(wasm_bindgen_futures::future_to_promise(async move {
-            let inference = InferenceOptions { samples: request.samples, symmetries: request.symmetries };
+            let inference = InferenceOptions { samples: request.samples, symmetries: request.symmetries, seed: 0 };
             let planned_model = plan_async(
                 &model.network,
                 &model.header.config,

@@ -6,12 +6,13 @@ use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use c2t::model::decode::{
-    decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, transformed, InferenceOptions,
-    Selection, TeacherOrder,
+    decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, InferenceOptions, Selection,
+    TeacherOrder,
 };
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
 use c2t::model::{PolicyConfig, PolicyNetwork, Variant};
+use c2t::symmetry::transformed;
 use c2t::{generate, validate, EnvOptions, GeneratorConfig, Instance, Structure};
 use glam::DVec2;
 use std::sync::{Mutex, MutexGuard, PoisonError};
@@ -111,12 +112,9 @@ fn every_decoded_plan_is_valid_for_every_variant_and_selection() {
     let refs: Vec<&Instance> = batch.iter().collect();
     for variant in Variant::ALL {
         let (config, network) = small(variant);
-        for selection in [Selection::Greedy, Selection::Sample] {
+        for selection in [Selection::Greedy, Selection::Sample(3)] {
             for options in [EnvOptions::default(), EnvOptions::with_perception_radius(0.3).unwrap()] {
-                // Unseeded sampling draws from the shared generator.
-                let generator = matches!(selection, Selection::Sample).then(generator);
                 let decoded = decode(&network, &config, &refs, options, selection, false, &device()).unwrap();
-                drop(generator);
                 assert_eq!(decoded.rollouts.len(), batch.len());
                 for (instance, rollout) in batch.iter().zip(&decoded.rollouts) {
                     let report = validate(instance, &rollout.plan);
@@ -194,7 +192,7 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
         for (a, b) in [(0, 1), (3, 17), (29, 30)] {
             assert!((t.distance(a, b) - instance.distance(a, b)).abs() < 1e-12);
         }
-        let p = c2t::model::decode::symmetry(glam::DVec2::new(0.1, 0.3), k);
+        let p = c2t::symmetry::symmetry(glam::DVec2::new(0.1, 0.3), k);
         assert!((0.0..=1.0).contains(&p.x) && (0.0..=1.0).contains(&p.y), "symmetry {k} leaves the square: {p}");
         images.push(p);
     }
@@ -211,17 +209,20 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
     assert!(distinct(greedy_views.rollouts.iter().map(|r| &r.plan).collect()) > 1, "the 8 views decode to one plan");
     let sampled: Vec<_> = (0..4)
         .map(|s| {
-            decode(&network, &config, &[instance], EnvOptions::default(), Selection::SampleSeeded(s), false, &device())
+            decode(&network, &config, &[instance], EnvOptions::default(), Selection::Sample(s), false, &device())
                 .unwrap()
         })
         .collect();
     assert!(distinct(sampled.iter().map(|d| &d.rollouts[0].plan).collect()) > 1, "4 samples gave one plan");
     let greedy =
         plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
-    let options = InferenceOptions { samples: 4, symmetries: true };
+    let options = InferenceOptions { samples: 4, symmetries: true, seed: 0 };
     let best = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
     assert!(validate(instance, &best.plan).is_valid());
     assert!(best.reward >= greedy.reward);
+    // The samples are seeded: planning again with the same seed gives the same plan.
+    let again = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
+    assert_eq!(again.plan, best.plan, "best-of-N is not reproducible for one seed");
 }
 
 #[test]
@@ -310,11 +311,10 @@ fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
         vec![Uav { range: 0.5 }, Uav { range: 0.5 }],
     )
     .unwrap();
-    for _ in 0..5 {
-        let decoded = {
-            let _generator = generator();
-            decode(&network, &config, &[&instance], EnvOptions::default(), Selection::Sample, false, &device()).unwrap()
-        };
+    for seed in 0..5 {
+        let decoded =
+            decode(&network, &config, &[&instance], EnvOptions::default(), Selection::Sample(seed), false, &device())
+                .unwrap();
         let plan = &decoded.rollouts[0].plan;
         assert!(validate(&instance, plan).is_valid());
         assert!(plan.routes.iter().flatten().all(|&t| t == 3), "{plan:?}");
@@ -330,10 +330,8 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let network = init_seeded(&config, &autodiff, 0);
     let batch = instances(2, 10, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let decoded = {
-        let _generator = generator();
-        decode(&network, &config, &refs, EnvOptions::default(), Selection::Sample, false, &autodiff).unwrap()
-    };
+    let decoded =
+        decode(&network, &config, &refs, EnvOptions::default(), Selection::Sample(1), false, &autodiff).unwrap();
     let loss = decoded.log_probs.sum().neg();
     let grads = loss.backward();
     let params = burn::optim::GradientsParams::from_grads(grads, &network);
@@ -772,7 +770,7 @@ fn decoding_on_the_device_matches_decoding_with_the_core() {
     let (config, network) = small(Variant::C2tJa);
     let batch = instances(5, 18, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    for selection in [Selection::Greedy, Selection::SampleSeeded(5)] {
+    for selection in [Selection::Greedy, Selection::Sample(5)] {
         let core = decode(&network, &config, &refs, EnvOptions::default(), selection, false, &device()).unwrap();
         let on_device = decode_on_device(&network, &config, &refs, selection, &device()).unwrap();
         // Episodes that end at once would compare nothing of the environments' dynamics.

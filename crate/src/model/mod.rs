@@ -22,6 +22,7 @@ pub mod calibrate;
 pub mod decode;
 pub mod decoder;
 pub mod encoder;
+pub mod error;
 pub mod features;
 pub mod store;
 pub mod tensor_env;

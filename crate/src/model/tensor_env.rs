@@ -17,7 +17,7 @@
 
 use burn::prelude::*;
 
-use super::decode::DecodeError;
+use super::error::DecodeError;
 use crate::instance::{Instance, BASE, RANGE_TOLERANCE};
 
 /// The slack the f32 range check keeps below each UAV's range: far above the rounding

@@ -7,9 +7,10 @@ use burn::prelude::*;
 
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
-use crate::model::decode::{decode, decode_on_device, transformed, Decoded, Selection};
+use crate::model::decode::{decode, decode_on_device, Decoded, Selection};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::derive_seed;
+use crate::symmetry::transformed;
 
 use super::{
     completion_rates, imitation_loss, reinforce_loss, shared_advantages, BaselineKind, EnvironmentKind, TrainConfig,
@@ -151,7 +152,7 @@ impl BatchStep<'_> {
         offset: usize,
     ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let refs: Vec<&Instance> = instances.iter().collect();
-        let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
+        let sampling = Selection::Sample(derive_seed(self.batch_seed, offset as u64));
         let sampled = self.decode(policy, &refs, sampling, self.training)?;
         let greedy = self.decode(self.baseline, &refs, Selection::Greedy, self.inference)?;
         let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
@@ -173,7 +174,7 @@ impl BatchStep<'_> {
         let views: Vec<Instance> =
             instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
-        let sampling = Selection::SampleSeeded(derive_seed(self.batch_seed, offset as u64));
+        let sampling = Selection::Sample(derive_seed(self.batch_seed, offset as u64));
         let sampled = self.decode(policy, &refs, sampling, self.training)?;
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
         let advantages = shared_advantages(&rates, views_per);

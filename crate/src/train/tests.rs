@@ -5,7 +5,8 @@ use burn::optim::GradientsParams;
 
 use super::*;
 use crate::generator::{generate, GeneratorConfig, Structure};
-use crate::model::decode::{transformed, TeacherOrder, TeacherScoring};
+use crate::model::decode::{TeacherOrder, TeacherScoring};
+use crate::symmetry::transformed;
 
 /// `initial_state` under a lock, with every parameter read before the lock is let go.
 /// The backend draws initial weights lazily, at a parameter's first read, from one
@@ -176,7 +177,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
                 instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
             let refs: Vec<&Instance> = views.iter().collect();
             let policy_config = config.policy_config().unwrap();
-            let sampling = Selection::SampleSeeded(derive_seed(11, 0));
+            let sampling = Selection::Sample(derive_seed(11, 0));
             let sampled =
                 decode(&state.policy, &policy_config, &refs, EnvOptions::default(), sampling, false, &training)
                     .unwrap();
@@ -228,7 +229,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
 
     for sign in [1.0, -1.0] {
         let one = &views[..1];
-        let single = step.decode(&state.policy, &[&one[0]], Selection::SampleSeeded(5), &training).unwrap();
+        let single = step.decode(&state.policy, &[&one[0]], Selection::Sample(5), &training).unwrap();
         let before = episode_log_probs(&state.policy, &policy_config, one, &single.rollouts, &training)[0];
         let loss = reinforce_loss(&[sign], single.log_probs, &training);
         let grads = GradientsParams::from_grads(loss.backward(), &state.policy);

@@ -1,0 +1,433 @@
+//! Joint allocation with the network (section IV.B.c), round by round.
+//!
+//! The environment is the core's f64 MDP, one [`Env`] per instance of the batch: its masks
+//! go to the device once per round, the network scores every (UAV, node) pair, the whole
+//! joint action is picked on the device pair by pair (masking the chosen UAV, and the
+//! chosen task unless it is the base), and the chosen pairs come back once per round to be
+//! applied by the MDP. So the tensors never decide feasibility in f32: every plan is the
+//! core's and passes the validator by construction, and a batch leaves the device once
+//! per round.
+//!
+//! [`decode_on_device`] keeps the environment on the device instead
+//! ([`super::tensor_env::TensorEnv`]): a round reads back only whether every episode is
+//! over, and the picks of all rounds come back once at the end to be replayed through the
+//! core's MDP, which checks every pair, so its plans are the core's as well.
+//!
+//! Decoding is `async` because WebGPU in the browser can read a tensor back only
+//! asynchronously; each round's reads (the chosen pairs, and what is inspected) are
+//! gathered into one tensor and read once. Native callers use the blocking wrappers
+//! ([`decode`], [`plan`]), which drive the same future to completion.
+//!
+//! This module holds the loop and the picking; beside it:
+//! - `device`: [`decode_on_device`], the environment on the device;
+//! - `teacher`: scoring a teacher's plan for imitation, round by round or side by side;
+//! - `inspect`: what the inspection shows ([`Inspection`]);
+//! - `read`: one read-back per round;
+//! - `plan`: planning one instance with best-of-N and the symmetries ([`plan_async`]).
+//!
+//! The error type is [`super::error::DecodeError`], shared with [`super::tensor_env`].
+
+mod device;
+mod inspect;
+mod plan;
+mod read;
+mod teacher;
+
+pub use super::error::DecodeError;
+pub use device::*;
+pub use inspect::*;
+pub use plan::*;
+use read::*;
+pub use teacher::*;
+
+use burn::prelude::*;
+use burn::tensor::activation::{log_softmax, softmax};
+
+use super::attention::MASKED;
+use super::features::{node_inputs, round_data};
+use super::{PolicyConfig, PolicyNetwork};
+use crate::instance::Instance;
+use crate::mdp::{Env, EnvOptions, MdpError};
+use crate::policy::Rollout;
+use crate::rng::Rng;
+
+/// How each pair of the joint action is picked from the masked distribution.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Selection {
+    /// The most probable pair.
+    Greedy,
+    /// A pair drawn from the distribution by Gumbel-max, the noise from the core's portable
+    /// generator seeded here: the same draws on every backend and platform, for a run
+    /// repeated with the same seed, and no device-wide generator shared between threads
+    /// (data-parallel training samples on several threads at once).
+    Sample(u64),
+}
+
+/// The outcome of decoding a batch.
+#[derive(Debug, Clone)]
+pub struct Decoded {
+    /// One episode per instance, in batch order.
+    pub rollouts: Vec<Rollout>,
+    /// The log-probability of each episode's whole sequence of picks, `[batch]` (tracked by
+    /// autodiff on an autodiff device).
+    pub log_probs: Tensor<1>,
+    /// What the network did on the batch's first instance, when asked for.
+    pub inspection: Option<Inspection>,
+}
+
+/// Decodes a batch of instances with the network, blocking until done. Not for a
+/// browser's WebGPU device, whose reads complete only when the page's event loop runs:
+/// use [`decode_async`] there.
+pub fn decode(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    env_options: EnvOptions,
+    selection: Selection,
+    inspect: bool,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
+    block_on(decode_async(network, config, instances, env_options, selection, inspect, device))
+}
+
+/// Decodes a batch of instances with the network.
+pub async fn decode_async(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    env_options: EnvOptions,
+    selection: Selection,
+    inspect: bool,
+    device: &Device,
+) -> Result<Decoded, DecodeError> {
+    decode_with(network, config, instances, env_options, Picker::Policy(selection), inspect, device, &mut || ()).await
+}
+
+/// Decodes a batch like [`decode`] without inspection, calling `after_round` once after
+/// each round's forward pass: BatchNorm calibration reads the decoder's per-round batch
+/// statistics there.
+pub(crate) fn decode_observed(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    selection: Selection,
+    device: &Device,
+    after_round: &mut dyn FnMut(),
+) -> Result<Decoded, DecodeError> {
+    block_on(decode_with(
+        network,
+        config,
+        instances,
+        EnvOptions::default(),
+        Picker::Policy(selection),
+        false,
+        device,
+        after_round,
+    ))
+}
+
+/// Applies one round's picks (flat `u * nodes + j` indices in pick order, `-1` for none)
+/// to an episode as its joint action; the MDP checks every pair.
+fn apply_picks(env: &mut Env<'_>, choices: &[i64], nodes: usize) -> Result<(), DecodeError> {
+    let mut action = env.begin_joint_action();
+    for &choice in choices {
+        if choice >= 0 {
+            let choice = choice as usize;
+            action.assign(choice / nodes, choice % nodes)?;
+        }
+    }
+    env.step(&action)?;
+    Ok(())
+}
+
+/// The batch size and the node and UAV counts a batch is padded to; an empty batch is an
+/// error.
+pub(super) fn batch_shape(instances: &[&Instance]) -> Result<(usize, usize, usize), DecodeError> {
+    if instances.is_empty() {
+        return Err(DecodeError::EmptyBatch);
+    }
+    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+    let uavs = instances.iter().map(|i| i.num_uavs()).max().unwrap_or(1);
+    Ok((instances.len(), nodes, uavs))
+}
+
+/// A joint action's picks (`[batch, uavs]` flat `u * nodes + j` indices in pick order,
+/// `-1` for none) as each UAV's node, `[batch, uavs]`, `-1` for a UAV given nothing.
+fn assignment(choices: Tensor<2, Int>, uavs: usize, nodes: usize) -> Tensor<2, Int> {
+    let [batch, picks] = choices.dims();
+    let device = choices.device();
+    let mut assignment = Tensor::<2, Int>::full([batch, uavs], -1, &device);
+    for k in 0..picks {
+        let choice = choices.clone().slice([0..batch, k..k + 1]).reshape([batch]);
+        let picked = choice.clone().greater_equal_elem(0).reshape([batch, 1]).repeat_dim(1, uavs);
+        let at = choice.clamp_min(0);
+        let uav = one_hot(at.clone().div_scalar(nodes as i64), uavs).bool_and(picked);
+        let node = at.remainder_scalar(nodes as i64).reshape([batch, 1]).repeat_dim(1, uavs);
+        assignment = assignment.mask_where(uav, node);
+    }
+    assignment
+}
+
+/// How the pairs of each round are chosen.
+#[derive(Clone, Copy)]
+enum Picker<'a> {
+    /// By the network, greedily or by sampling.
+    Policy(Selection),
+    /// As the teacher did: `teacher[b][r]` holds round `r + 1`'s `(uav, node)` pairs of
+    /// instance `b`, scored in the given order from round `unscored[b] + 1` on.
+    Teacher(&'a [Vec<Vec<(usize, usize)>>], &'a [usize], TeacherOrder),
+}
+
+// Eight arguments: the decoder value the codebase issue asks for would carry most of them.
+#[allow(clippy::too_many_arguments)]
+async fn decode_with(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    instances: &[&Instance],
+    env_options: EnvOptions,
+    picker: Picker<'_>,
+    inspect: bool,
+    device: &Device,
+    after_round: &mut dyn FnMut(),
+) -> Result<Decoded, DecodeError> {
+    let (batch, nodes, uavs) = batch_shape(instances)?;
+    let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, env_options)).collect();
+    let partial = env_options.perception_radius.is_some();
+    let hops = config.channel_hops();
+
+    let encode = |envs: &[Env<'_>]| {
+        let visible: Option<Vec<Vec<bool>>> = partial.then(|| envs.iter().map(|e| e.state().known.clone()).collect());
+        network.encode(&node_inputs(instances, visible.as_deref(), hops, nodes, device))
+    };
+    let (mut encoded, mut layers) = encode(&envs);
+    let mut known_count: usize = envs.iter().map(known_tasks).sum();
+    let mut log_probs = Tensor::<1>::zeros([batch], device);
+    let mut rounds = Vec::new();
+    // Every round completes a task or sends a UAV home, so no episode outlasts this.
+    let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
+    let mut round = 0;
+    // The generator of `Selection::Sample`, created at its first draw and carried
+    // from round to round.
+    let mut noise = None;
+
+    while !envs.iter().all(Env::is_done) {
+        round += 1;
+        if round > limit {
+            return Err(MdpError::Runaway(limit).into());
+        }
+        // Under partial observability the policy sees only known tasks: encode again
+        // whenever the team has learnt of new ones.
+        let known_now: usize = envs.iter().map(known_tasks).sum();
+        if partial && known_now != known_count {
+            (encoded, layers) = encode(&envs);
+            known_count = known_now;
+        }
+        let data = round_data(&envs, uavs, nodes);
+        let inputs = data.to_tensors(round, batch, uavs, nodes, device);
+        let feasible = inputs.feasible.clone();
+        let outputs = network.round(&encoded, inputs);
+        after_round();
+        let (selection, forced, replayed) = match picker {
+            Picker::Policy(selection) => (selection, None, None),
+            Picker::Teacher(teacher, unscored, order) => {
+                let replayed: Vec<bool> = (0..batch).map(|b| round <= unscored.get(b).copied().unwrap_or(0)).collect();
+                (
+                    Selection::Greedy,
+                    Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order)),
+                    replayed.contains(&true).then_some(replayed),
+                )
+            }
+        };
+        let forced_tensor =
+            forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
+        let forced = forced.map(|(choices, _)| choices);
+        let picked = allocate(outputs.logits, feasible, selection, forced_tensor, &mut noise, inspect);
+        // Filled rather than multiplied by zero, so that a replayed pick the network finds
+        // impossible (-inf) cannot turn the sum into NaN.
+        log_probs = log_probs.add(match replayed {
+            Some(replayed) => {
+                picked.log_prob.mask_fill(Tensor::<1, Bool>::from_data(TensorData::new(replayed, [batch]), device), 0.0)
+            }
+            None => picked.log_prob,
+        });
+        // One read per round: the chosen pairs (exact as floats, being below 2^24), and
+        // what is inspected of the first instance. A teacher's pairs are known already.
+        let mut reads = Reads::default();
+        let choices_at = if forced.is_none() { Some(reads.push(picked.choices.float())) } else { None };
+        let history_at = match (inspect, outputs.history_attention) {
+            (true, Some(weights)) => Some(reads.push(weights.slice([0..1]))),
+            _ => None,
+        };
+        let probabilities_at: Vec<usize> = picked.first_probabilities.into_iter().map(|p| reads.push(p)).collect();
+        let values = reads.read().await?;
+        let choices: Vec<i64> = match (choices_at, forced) {
+            (Some(at), _) => values[at].iter().map(|&c| c as i64).collect(),
+            (None, Some(forced)) => forced,
+            (None, None) => unreachable!("the choices are read unless a teacher gave them"),
+        };
+        if inspect {
+            let history = history_at.map(|at| values[at].as_slice());
+            let probabilities: Vec<&[f32]> = probabilities_at.iter().map(|&at| values[at].as_slice()).collect();
+            rounds.push(round_view(&envs[0], &choices[..uavs], history, &probabilities, nodes));
+        }
+        for (b, env) in envs.iter_mut().enumerate() {
+            if env.is_done() {
+                continue;
+            }
+            apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
+        }
+    }
+    let inspection = if inspect {
+        Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes()).await?)
+    } else {
+        None
+    };
+    let rollouts = envs.iter().map(Rollout::of).collect();
+    Ok(Decoded { rollouts, log_probs, inspection })
+}
+
+fn known_tasks(env: &Env<'_>) -> usize {
+    env.state().known.iter().filter(|&&k| k).count()
+}
+
+/// The pairs of one round's joint action, picked on the device.
+struct Picked {
+    /// `[batch, uavs]`: flat `u * nodes + j` indices in pick order, `-1` where the batch
+    /// element had nothing left to pick.
+    choices: Tensor<2, Int>,
+    /// `[batch]`: the summed log-probabilities of the picks.
+    log_prob: Tensor<1>,
+    /// The first instance's probabilities before each pick, `[uavs][uavs * nodes]`.
+    first_probabilities: Vec<Tensor<1>>,
+}
+
+/// Picks the joint action pair by pair from the masked, flattened logits.
+///
+/// # Shapes
+/// - logits, feasible: `[batch, uavs, nodes]`
+/// - forced: a teacher's picks, see [`Forced`]
+/// - noise: the generator of [`Selection::Sample`], seeded from it on first use
+fn allocate(
+    logits: Tensor<3>,
+    feasible: Tensor<3, Bool>,
+    selection: Selection,
+    forced: Option<Forced>,
+    noise: &mut Option<Rng>,
+    inspect: bool,
+) -> Picked {
+    let [batch, uavs, nodes] = logits.dims();
+    let device = logits.device();
+    let flat_logits = logits.reshape([batch, uavs * nodes]);
+    let mut open = feasible;
+    let mut choices = Vec::with_capacity(uavs);
+    let mut log_prob = Tensor::<2>::zeros([batch, 1], &device);
+    let mut first_probabilities = Vec::new();
+    let not_base = Tensor::<1, Int>::arange(0..nodes as i64, &device)
+        .not_equal_elem(0)
+        .reshape([1, 1, nodes])
+        .repeat_dim(0, batch)
+        .repeat_dim(1, uavs);
+    for k in 0..uavs {
+        let open_flat = open.clone().reshape([batch, uavs * nodes]);
+        let any = open_flat.clone().any_dim(1);
+        let masked = flat_logits.clone().mask_fill(open_flat.clone().bool_not(), MASKED);
+        let log_p = log_softmax(masked.clone(), 1);
+        if inspect {
+            first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
+        }
+        let (index, log_p, any) = match &forced {
+            Some(Forced::Sequence(forced)) => {
+                let index = forced.clone().slice([0..batch, k..k + 1]).clamp_min(0);
+                (index.clone(), log_p.gather(1, index), any)
+            }
+            Some(Forced::Set(teacher)) => {
+                // The pairs of the teacher's round still open: the pick is the network's
+                // favourite among them, and it scores the probability of all of them.
+                let remaining = open_flat.bool_and(teacher.clone());
+                let closed = remaining.clone().bool_not();
+                let index = masked.detach().mask_fill(closed.clone(), MASKED).argmax(1);
+                let candidates = log_p.mask_fill(closed, MASKED);
+                let top = candidates.clone().max_dim(1).detach();
+                let log_p_set = candidates.sub(top.clone()).exp().sum_dim(1).log().add(top);
+                (index, log_p_set, remaining.any_dim(1))
+            }
+            None => {
+                let index = match selection {
+                    Selection::Greedy => masked.detach().argmax(1),
+                    Selection::Sample(seed) => {
+                        let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
+                        let gumbel: Vec<f32> = (0..batch * uavs * nodes)
+                            .map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32)
+                            .collect();
+                        let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
+                        masked.detach().add(gumbel).argmax(1)
+                    }
+                };
+                (index.clone(), log_p.gather(1, index), any)
+            }
+        };
+        log_prob = log_prob.add(log_p.mul(any.clone().float()));
+        let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
+        let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
+        let row = one_hot(uav, uavs).reshape([batch, uavs, 1]).repeat_dim(2, nodes);
+        let column = one_hot(node, nodes).reshape([batch, 1, nodes]).repeat_dim(1, uavs).bool_and(not_base.clone());
+        open = open.bool_and(row.bool_not()).bool_and(column.bool_not());
+        choices.push(index.mask_fill(any.bool_not(), -1));
+    }
+    Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
+}
+
+/// A teacher's picks for one round, as [`allocate`] follows them.
+enum Forced {
+    /// `[batch, uavs]`: flat `u * nodes + j` indices, picked in this order, `-1` where
+    /// nothing is picked ([`TeacherOrder::Trace`]).
+    Sequence(Tensor<2, Int>),
+    /// `[batch, uavs * nodes]`: the teacher's pairs, picked in the order the network
+    /// prefers ([`TeacherOrder::Policy`]).
+    Set(Tensor<2, Bool>),
+}
+
+impl Forced {
+    /// From the round's flat picks, `[batch * uavs]` with `-1` for none.
+    fn new(choices: &[i64], order: TeacherOrder, [batch, uavs, nodes]: [usize; 3], device: &Device) -> Self {
+        match order {
+            TeacherOrder::Trace => {
+                Forced::Sequence(Tensor::from_data(TensorData::new(choices.to_vec(), [batch, uavs]), device))
+            }
+            TeacherOrder::Policy => {
+                let mut set = vec![false; batch * uavs * nodes];
+                for (k, &choice) in choices.iter().enumerate() {
+                    if choice >= 0 {
+                        set[(k / uavs) * uavs * nodes + choice as usize] = true;
+                    }
+                }
+                Forced::Set(Tensor::from_data(TensorData::new(set, [batch, uavs * nodes]), device))
+            }
+        }
+    }
+}
+
+/// `[batch]` indices below `classes` as `[batch, classes]` booleans. Not burn's
+/// `one_hot`, which reads the largest index back to check it: a synchronous read, which
+/// WebGPU in the browser cannot do.
+fn one_hot(indices: Tensor<1, Int>, classes: usize) -> Tensor<2, Bool> {
+    let [batch] = indices.dims();
+    let device = indices.device();
+    let all = Tensor::<1, Int>::arange(0..classes as i64, &device).reshape([1, classes]).repeat_dim(0, batch);
+    all.equal(indices.reshape([batch, 1]).repeat_dim(1, classes))
+}
+
+/// Drives a future to completion on this thread. The futures of decoding wait only on
+/// the device's reads, which a CPU backend completes at once, so a busy poll with a
+/// waker that does nothing is all that is needed.
+pub fn block_on<F: std::future::Future>(future: F) -> F::Output {
+    use std::task::{Context, Poll, Waker};
+    let mut future = std::pin::pin!(future);
+    let mut context = Context::from_waker(Waker::noop());
+    loop {
+        if let Poll::Ready(output) = future.as_mut().poll(&mut context) {
+            return output;
+        }
+        std::thread::yield_now();
+    }
+}
