@@ -86,20 +86,22 @@ impl Family {
     }
 }
 
-/// The paper's three experiments (section V), each a set of families and methods.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum Suite {
-    /// Table I: T80U4 to T200U6, Mixed, range 1.8.
-    Scale,
-    /// Table II: T120U4, range 2.0, the four structures, with the ablations.
-    Structures,
-    /// Table III: T150U6 Mixed under perception radii from full information down to 0.2.
-    Observability,
-    /// Ours, not the paper's: families that differ from the training mix in what a user
-    /// would change (the base, where the tasks lie, how many dependencies and how deep,
-    /// sizes, team sizes, ranges, small hand-sized instances), with the greedy heuristic,
-    /// the search and every model of the index. See [`ROBUSTNESS_FAMILIES`].
-    Robustness,
+crate::names::named! {
+    /// The paper's three experiments (section V), each a set of families and methods, and
+    /// ours.
+    pub enum Suite as "suite" {
+        /// Table I: T80U4 to T200U6, Mixed, range 1.8.
+        Scale = "scale",
+        /// Table II: T120U4, range 2.0, the four structures, with the ablations.
+        Structures = "structures",
+        /// Table III: T150U6 Mixed under perception radii from full information down to 0.2.
+        Observability = "observability",
+        /// Ours, not the paper's: families that differ from the training mix in what a user
+        /// would change (the base, where the tasks lie, how many dependencies and how deep,
+        /// sizes, team sizes, ranges, small hand-sized instances), with the greedy heuristic,
+        /// the search and every model of the index. See [`ROBUSTNESS_FAMILIES`].
+        Robustness = "robustness",
+    }
 }
 
 /// The families of the robustness suite, fixed before any model was trained against
@@ -141,21 +143,6 @@ pub enum SuiteMethod {
 }
 
 impl Suite {
-    pub const ALL: [Suite; 4] = [Suite::Scale, Suite::Structures, Suite::Observability, Suite::Robustness];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            Suite::Scale => "scale",
-            Suite::Structures => "structures",
-            Suite::Observability => "observability",
-            Suite::Robustness => "robustness",
-        }
-    }
-
-    pub fn parse(text: &str) -> Result<Self, String> {
-        crate::parse_name(text, &Self::ALL, Self::name, "suite")
-    }
-
     /// The families, as [`Family::parse`] names them.
     pub fn families(self) -> Vec<String> {
         let names: &[&str] = match self {
@@ -332,7 +319,7 @@ impl std::str::FromStr for Method {
             Some(("model", file)) if !file.is_empty() => {
                 MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false }
             }
-            _ => match crate::SolverName::parse(head).map_err(fail)? {
+            _ => match crate::SolverName::parse(head).map_err(|e| fail(e.to_string()))? {
                 crate::SolverName::Greedy => MethodKind::Greedy,
                 crate::SolverName::Random => MethodKind::Random,
                 crate::SolverName::Search => MethodKind::Search { iterations: 0 },

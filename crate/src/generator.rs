@@ -44,97 +44,50 @@ use glam::DVec2;
 use crate::instance::{Instance, Task, Uav};
 use crate::rng::{derive_seed, Rng};
 
-/// The four dependency structures of the paper's Fig. 3.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Structure {
-    Mixed,
-    LongChain,
-    Convergent,
-    Divergent,
-}
-
-impl Structure {
-    /// All structures, in the paper's table order.
-    pub const ALL: [Structure; 4] =
-        [Structure::Mixed, Structure::Divergent, Structure::Convergent, Structure::LongChain];
-
-    /// The name used on the command line and in instance names.
-    pub fn name(self) -> &'static str {
-        match self {
-            Structure::Mixed => "mixed",
-            Structure::LongChain => "long-chain",
-            Structure::Convergent => "convergent",
-            Structure::Divergent => "divergent",
-        }
-    }
-
-    /// Parses a structure name as written by [`Structure::name`].
-    pub fn parse(text: &str) -> Result<Self, GeneratorError> {
-        Structure::ALL
-            .into_iter()
-            .find(|s| s.name() == text.to_ascii_lowercase())
-            .ok_or_else(|| GeneratorError::UnknownStructure(text.to_string()))
+crate::names::named! {
+    /// The four dependency structures of the paper's Fig. 3, in the paper's table order.
+    pub enum Structure as "structure" {
+        Mixed = "mixed",
+        Divergent = "divergent",
+        Convergent = "convergent",
+        LongChain = "long-chain",
     }
 }
 
-impl std::fmt::Display for Structure {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+crate::names::named! {
+    /// Where the tasks lie. The paper's is [`Layout::Disk`]; the others place the same
+    /// number of tasks elsewhere, for measuring how a model trained on the disk holds up.
+    /// Whatever the layout, rings and sectors are taken around the centre of the square over
+    /// the layout's extent, so the dependency patterns are built the same way.
+    #[derive(Default)]
+    pub enum Layout as "task layout" {
+        /// Uniform by area in the central disk of radius [`GeneratorConfig::task_radius`].
+        #[default]
+        Disk = "disk",
+        /// Uniform in the whole unit square.
+        Square = "square",
+        /// Around four centres drawn in `[0.15, 0.85]^2`, each task uniform in a disk of
+        /// radius 0.1 around one of them.
+        Clusters = "clusters",
+        /// Uniform by area in the annulus of radii 0.3 and 0.4 around the centre.
+        Ring = "ring",
     }
 }
 
-/// Where the tasks lie. The paper's is [`Layout::Disk`]; the others place the same number
-/// of tasks elsewhere, for measuring how a model trained on the disk holds up. Whatever the
-/// layout, rings and sectors are taken around the centre of the square over the layout's
-/// extent, so the dependency patterns are built the same way.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum Layout {
-    /// Uniform by area in the central disk of radius [`GeneratorConfig::task_radius`].
-    #[default]
-    Disk,
-    /// Uniform in the whole unit square.
-    Square,
-    /// Around four centres drawn in `[0.15, 0.85]^2`, each task uniform in a disk of
-    /// radius 0.1 around one of them.
-    Clusters,
-    /// Uniform by area in the annulus of radii 0.3 and 0.4 around the centre.
-    Ring,
+crate::names::named! {
+    /// Where the base lies. The paper's is [`BasePlacement::Annulus`], outside the task disk.
+    #[derive(Default)]
+    pub enum BasePlacement as "base placement" {
+        /// Uniform by area in the annulus between [`GeneratorConfig::base_inner_radius`] and
+        /// [`GeneratorConfig::base_outer_radius`] around the centre.
+        #[default]
+        Annulus = "annulus",
+        /// Uniform in the unit square, so possibly among the tasks.
+        Anywhere = "anywhere",
+        /// At the centre of the square, in the middle of the tasks.
+        Centre = "centre",
+    }
 }
-
-/// Where the base lies. The paper's is [`BasePlacement::Annulus`], outside the task disk.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
-pub enum BasePlacement {
-    /// Uniform by area in the annulus between [`GeneratorConfig::base_inner_radius`] and
-    /// [`GeneratorConfig::base_outer_radius`] around the centre.
-    #[default]
-    Annulus,
-    /// Uniform in the unit square, so possibly among the tasks.
-    Anywhere,
-    /// At the centre of the square, in the middle of the tasks.
-    Centre,
-}
-
-macro_rules! named_enum {
-    ($type:ident, $what:literal, $($variant:ident => $name:literal),+) => {
-        impl $type {
-            /// Every value, in declaration order.
-            pub const ALL: &'static [$type] = &[$($type::$variant),+];
-
-            /// The name used in family names and on the command line.
-            pub fn name(self) -> &'static str {
-                match self { $($type::$variant => $name),+ }
-            }
-
-            /// Parses a name as written by `name`.
-            pub fn parse(text: &str) -> Result<Self, GeneratorError> {
-                crate::parse_name(text, Self::ALL, Self::name, $what).map_err(GeneratorError::BadParameter)
-            }
-        }
-    };
-}
-
-named_enum!(Layout, "task layout", Disk => "disk", Square => "square", Clusters => "clusters", Ring => "ring");
-named_enum!(BasePlacement, "base placement", Annulus => "annulus", Anywhere => "anywhere", Centre => "centre");
 
 /// Everything that shapes a generated instance. Defaults are the values we use for the
 /// paper's settings; every field may be changed.
@@ -299,8 +252,8 @@ impl Preset {
 /// Why the generator refused a request.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum GeneratorError {
-    #[error("unknown structure {0:?}: expected one of mixed, long-chain, convergent, divergent")]
-    UnknownStructure(String),
+    #[error(transparent)]
+    UnknownName(#[from] crate::names::UnknownName),
     #[error("unknown preset {0:?}: see `c2t presets` for the list")]
     UnknownPreset(String),
     #[error("bad generator parameter: {0}")]

@@ -12,6 +12,8 @@
 // not the mistaken one-element array of ranges this lint looks for.
 #![allow(clippy::single_range_in_vec_init)]
 
+#[macro_use]
+pub mod names;
 pub mod bench;
 pub mod causal;
 pub mod exact;
@@ -33,20 +35,6 @@ pub mod symmetry;
 #[cfg(feature = "model")]
 pub mod train;
 pub mod validate;
-
-/// Finds the element of `all` whose `name` is `text`, or says which names there are. The
-/// enums named on the command line (solvers, model variants) share it.
-pub(crate) fn parse_name<T: Copy>(
-    text: &str,
-    all: &[T],
-    name: impl Fn(T) -> &'static str,
-    what: &str,
-) -> Result<T, String> {
-    all.iter().copied().find(|&t| name(t) == text).ok_or_else(|| {
-        let names: Vec<&str> = all.iter().map(|&t| name(t)).collect();
-        format!("unknown {what} {text:?}: expected one of {}", names.join(", "))
-    })
-}
 
 pub use generator::{generate, BasePlacement, GeneratorConfig, Layout, Preset, Structure, PRESETS};
 pub use instance::{Instance, InstanceError, Task, Uav, BASE};

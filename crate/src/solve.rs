@@ -12,44 +12,19 @@ use crate::plan::Plan;
 use crate::policy::{rollout, GreedyPolicy, RandomPolicy, Rollout};
 use crate::search::{improve, SearchOptions, SearchProgress};
 
-/// A solver the command line and the web app can name.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum SolverName {
-    /// [`GreedyPolicy`]: nearest open task first.
-    Greedy,
-    /// [`RandomPolicy`]: a uniformly random feasible choice, seeded.
-    Random,
-    /// A trained policy network, loaded from a model file.
-    Model,
-    /// Large-neighbourhood search from the greedy plan (or a warm start).
-    Search,
-    /// The time-indexed MIP solved by HiGHS (feature `exact`).
-    Exact,
-}
-
-impl SolverName {
-    pub const ALL: [SolverName; 5] =
-        [SolverName::Greedy, SolverName::Random, SolverName::Model, SolverName::Search, SolverName::Exact];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            SolverName::Greedy => "greedy",
-            SolverName::Random => "random",
-            SolverName::Model => "model",
-            SolverName::Search => "search",
-            SolverName::Exact => "exact",
-        }
-    }
-
-    /// Parses a solver name.
-    pub fn parse(text: &str) -> Result<Self, String> {
-        crate::parse_name(text, &Self::ALL, Self::name, "solver")
-    }
-}
-
-impl std::fmt::Display for SolverName {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.write_str(self.name())
+crate::names::named! {
+    /// A solver the command line and the web app can name.
+    pub enum SolverName as "solver" {
+        /// [`GreedyPolicy`]: nearest open task first.
+        Greedy = "greedy",
+        /// [`RandomPolicy`]: a uniformly random feasible choice, seeded.
+        Random = "random",
+        /// A trained policy network, loaded from a model file.
+        Model = "model",
+        /// Large-neighbourhood search from the greedy plan (or a warm start).
+        Search = "search",
+        /// The time-indexed MIP solved by HiGHS (feature `exact`).
+        Exact = "exact",
     }
 }
 

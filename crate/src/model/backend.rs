@@ -7,29 +7,17 @@
 
 use burn::prelude::*;
 
-/// Which device a native run computes on.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum DeviceChoice {
-    /// burn's flex backend on the CPU (one thread per computation).
-    Cpu,
-    /// burn's wgpu backend on the machine's default adapter.
-    Gpu,
+crate::names::named! {
+    /// Which device a native run computes on.
+    pub enum DeviceChoice as "device" {
+        /// burn's flex backend on the CPU (one thread per computation).
+        Cpu = "cpu",
+        /// burn's wgpu backend on the machine's default adapter.
+        Gpu = "gpu",
+    }
 }
 
 impl DeviceChoice {
-    pub const ALL: [DeviceChoice; 2] = [DeviceChoice::Cpu, DeviceChoice::Gpu];
-
-    pub fn name(self) -> &'static str {
-        match self {
-            DeviceChoice::Cpu => "cpu",
-            DeviceChoice::Gpu => "gpu",
-        }
-    }
-
-    pub fn parse(text: &str) -> Result<Self, String> {
-        crate::parse_name(text, &Self::ALL, Self::name, "device")
-    }
-
     /// The backend, as the benchmark tables record it.
     pub fn backend(self) -> &'static str {
         match self {

@@ -30,58 +30,26 @@ pub mod tensor_env;
 /// The device a network computes on (burn's; the backend is chosen at run time).
 pub use burn::prelude::Device;
 use burn::prelude::*;
-use serde::{Deserialize, Serialize};
 
 use decoder::{Decoder, DecoderConfig, EncodedNodes, RoundInputs, RoundOutputs};
 use encoder::{Encoder, EncoderConfig, EncoderLayerConfig, LayerInspection};
 use features::NodeInputs;
 
-/// The network variants of the paper's comparison and ablation. In files and on the
-/// command line a variant is its [`name`](Variant::name).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
-pub enum Variant {
-    /// The full model.
-    C2tJa,
-    /// The attention-model baseline adapted to joint allocation: MHA-only encoder, no
-    /// causal channels, no PHA; the same masks and joint decoding.
-    AmJoint,
-    /// Without Causal-Graph Attention: the MHA branch only, PHA kept.
-    NoCga,
-    /// Without Prospective History Attention: no history context.
-    NoPha,
-    /// Without the causal extension: `R = 1`, direct dependencies only.
-    NoCe,
-}
-
-impl Variant {
-    pub const ALL: [Variant; 5] = [Variant::C2tJa, Variant::AmJoint, Variant::NoCga, Variant::NoPha, Variant::NoCe];
-
-    /// The name used on the command line and in model cards.
-    pub fn name(self) -> &'static str {
-        match self {
-            Variant::C2tJa => "c2t-ja",
-            Variant::AmJoint => "am-joint",
-            Variant::NoCga => "no-cga",
-            Variant::NoPha => "no-pha",
-            Variant::NoCe => "no-ce",
-        }
-    }
-
-    pub fn parse(text: &str) -> Result<Self, String> {
-        crate::parse_name(text, &Self::ALL, Self::name, "model variant")
-    }
-}
-
-impl Serialize for Variant {
-    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
-        serializer.serialize_str(self.name())
-    }
-}
-
-impl<'de> Deserialize<'de> for Variant {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        let text = String::deserialize(deserializer)?;
-        Variant::parse(&text).map_err(serde::de::Error::custom)
+crate::names::named! {
+    /// The network variants of the paper's comparison and ablation. In files and on the
+    /// command line a variant is its name.
+    pub enum Variant as "model variant" {
+        /// The full model.
+        C2tJa = "c2t-ja",
+        /// The attention-model baseline adapted to joint allocation: MHA-only encoder, no
+        /// causal channels, no PHA; the same masks and joint decoding.
+        AmJoint = "am-joint",
+        /// Without Causal-Graph Attention: the MHA branch only, PHA kept.
+        NoCga = "no-cga",
+        /// Without Prospective History Attention: no history context.
+        NoPha = "no-pha",
+        /// Without the causal extension: `R = 1`, direct dependencies only.
+        NoCe = "no-ce",
     }
 }
 
