@@ -103,7 +103,7 @@ function redo() {
 // (large), else the instance alone, saying so rather than losing it quietly.
 function save() {
   if (!work.instance) return;
-  const plans = (keepInspection) => work.plans.map((p) => ({ ...p, result: keepInspection ? p.result : { ...p.result, inspection: undefined } }));
+  const plans = (keepInspection) => work.plans.map((p) => ({ ...p, inspecting: undefined, result: keepInspection ? p.result : { ...p.result, inspection: undefined } }));
   const attempts = [
     () => ({ ...work, plans: plans(true) }),
     () => ({ ...work, plans: plans(false) }),
@@ -335,6 +335,26 @@ function showProgress(p) {
 // 50 s and little memory. So it is asked for only up to this many tasks.
 const INSPECTION_TASK_LIMIT = 300;
 
+// Asks the worker for the inspection of a model's plan once the plan is on screen, and
+// adds it to the plan's entry when it comes: the inspection of the plain greedy decoding of
+// the instance, as the attention views show it, computed in the background.
+async function inspectLater(entry, message) {
+  try {
+    const { inspection } = await planningWorker().request({ ...message, options: { samples: 0, symmetries: false, inspect: true } });
+    entry.result.inspection = inspection;
+  } catch (error) {
+    entry.inspectionError = errorText(error);
+  } finally {
+    entry.inspecting = false;
+  }
+  if (shownPlan() === entry) {
+    shownViews.node = null;
+    shownViews.round = null;
+    narrated = { entry: null, round: -1 };
+    renderAll();
+  }
+}
+
 async function plan() {
   if (!work.instance || planning) return;
   const instance = work.instance;
@@ -346,8 +366,8 @@ async function plan() {
     const samples = sample ? Number($('samples').value) : 0;
     if (sample && !(Number.isInteger(samples) && samples >= 1)) return say('N must be a whole number of at least 1.', 'error');
     const symmetries = $('symmetries').checked;
-    const inspect = instance.tasks.length <= INSPECTION_TASK_LIMIT;
-    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, inspect } };
+    // The plan first, without its inspection, which is asked for once the plan is shown.
+    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, inspect: false } };
     label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
   } else if (choice.kind === 'search') {
     const seconds = Number($('time-limit').value);
@@ -370,8 +390,10 @@ async function plan() {
       return;
     }
     const entry = { label, solver: choice.kind, result };
+    if (choice.kind === 'model' && instance.tasks.length <= INSPECTION_TASK_LIMIT) entry.inspecting = true;
     work = { ...work, plans: [...work.plans, entry], shown: work.plans.length, compare: work.compare };
     afterChange();
+    if (entry.inspecting) inspectLater(entry, message);
     const backend = result.backend ? ` on ${result.backend === 'webgpu' ? 'WebGPU' : 'the CPU'}` : '';
     say(`${label}: ATCR ${result.report.metrics.atcr.toFixed(2)}% in ${result.planningMs.toFixed(0)} ms${backend}.`);
     if (result.backend) {
@@ -846,8 +868,13 @@ function renderAttention() {
   $('attention-detail').hidden = !inspection;
   if (!inspection) {
     const tasks = work.instance?.tasks.length ?? 0;
-    $('attention').innerHTML = shownPlan()?.solver !== 'model'
+    const entry = shownPlan();
+    $('attention').innerHTML = entry?.solver !== 'model'
       ? '<p class="note">Plan with a model to see its attention.</p>'
+      : entry.inspecting
+        ? '<p class="note" id="inspecting">Computing the attention views of this plan…</p>'
+      : entry.inspectionError
+        ? `<p class="note">The attention views could not be computed: ${entry.inspectionError}</p>`
       : tasks > INSPECTION_TASK_LIMIT
         ? `<p class="note">The attention views are computed for instances of up to ${INSPECTION_TASK_LIMIT} tasks: they grow with the square of the tasks, and this instance has ${tasks}. The plan itself has no such limit.</p>`
         : '<p class="note">The attention of this plan was not kept (it is not stored across reloads when the browser\'s storage is short); plan again to see it.</p>';

@@ -1,8 +1,9 @@
 //! Writes a copy of a model file with the decoder's distance prior set to given weights,
-//! to measure what a prior alone does to a trained network before any training.
+//! to measure what a prior alone does to a trained network before any training; given only
+//! the model, prints its prior's weights.
 //!
 //! ```text
-//! cargo run --release --example with_distance_prior -- MODEL W_LEG W_RANGE OUT
+//! cargo run --release --example with_distance_prior -- MODEL [W_LEG W_RANGE OUT]
 //! ```
 
 use std::collections::BTreeMap;
@@ -12,10 +13,18 @@ use c2t::model::store::{from_bytes, to_bytes};
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let [model, w_leg, w_range, out] = args.as_slice() else {
-        return Err("usage: with_distance_prior MODEL W_LEG W_RANGE OUT".into());
-    };
     let device = Device::flex();
+    if let [model] = args.as_slice() {
+        let (_, network) = from_bytes(&std::fs::read(model)?, &device)?;
+        match network.decoder.distance_prior() {
+            Some(prior) => println!("w_leg, w_range = {:?}", prior.weights().into_data().to_vec::<f32>()?),
+            None => println!("{model} has no distance prior"),
+        }
+        return Ok(());
+    }
+    let [model, w_leg, w_range, out] = args.as_slice() else {
+        return Err("usage: with_distance_prior MODEL [W_LEG W_RANGE OUT]".into());
+    };
     let (mut header, mut network) = from_bytes(&std::fs::read(model)?, &device)?;
     network.decoder.set_distance_prior(Some([w_leg.parse()?, w_range.parse()?]), &device);
     header.config.distance_prior = Some(true);

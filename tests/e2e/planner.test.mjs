@@ -120,11 +120,11 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   const report = JSON.parse(cli(['validate', instance, plan, '--json']));
   assert.ok(summary.includes(`ATCR ${report.metrics.atcr.toFixed(2)}%, ${report.metrics.tasks_done} of 50 tasks, ${report.metrics.rounds} rounds`), `page: ${summary}; CLI: ${JSON.stringify(report.metrics)}`);
 
+  // The attention views follow the plan, computed in the background once it is shown.
+  await page.waitForSelector('#layers figure.layer', { timeout: 60000 });
+  assert.equal(await page.locator('#layers figure.layer').count(), 3);
   // The narration gives the model's probability of each move.
   assert.match(await page.textContent('#narration'), /^Round 1: UAV \d+ takes task \d+ \(p \d\.\d\d\)/);
-
-  // The attention views come with the model's plan.
-  assert.equal(await page.locator('#layers figure.layer').count(), 3);
   assert.equal(await page.locator('#round-view canvas.heatmap').count(), 1);
 
   await page.selectOption('#speed', '8');
