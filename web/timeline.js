@@ -2,7 +2,10 @@
 // page never recomputes a leg): where each UAV stands after each round, the range it has
 // left, which tasks are done, and which UAV did each.
 
-export const COLOURS = ['#1f77b4', '#d62728', '#2ca02c', '#ff7f0e', '#9467bd', '#8c564b', '#e377c2', '#17becf'];
+// The UAVs' colours: Okabe and Ito's palette, which stays distinct under the common forms of
+// colour blindness (its yellow, too light on the white map, is left out), then two darker
+// tones for teams of seven and eight.
+export const COLOURS = ['#0072B2', '#D55E00', '#009E73', '#E69F00', '#CC79A7', '#56B4E9', '#6B4E16', '#3F3F46'];
 export const colour = (u) => COLOURS[u % COLOURS.length];
 
 // Round 0 is the start: every UAV at the base with its full range.

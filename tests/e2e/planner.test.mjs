@@ -105,6 +105,32 @@ test('the map and its player are in view first at 1280x720, 1024x768 and 390x844
   }
 });
 
+// The theme follows the system's preference: dark chrome with light text, and the map on
+// its light paper in both themes, as the saved pictures show it.
+test('the page follows a dark system theme and keeps the map on light paper', async () => {
+  for (const scheme of ['dark', 'light']) {
+    const browser = await chromium.launch({ executablePath: '/usr/bin/chromium', args: [...BASE_FLAGS, '--disable-gpu'] });
+    browsers.push(browser);
+    const page = await (await browser.newContext({ viewport: { width: 1280, height: 720 }, colorScheme: scheme })).newPage();
+    await open(page);
+    const colours = await page.evaluate(() => {
+      const style = (element) => getComputedStyle(element);
+      const luminance = (rgb) => {
+        const [r, g, b] = rgb.match(/\d+/g).map(Number);
+        return (0.2126 * r + 0.7152 * g + 0.0722 * b) / 255;
+      };
+      return {
+        body: luminance(style(document.body).backgroundColor),
+        text: luminance(style(document.body).color),
+        map: luminance(style(document.getElementById('map')).backgroundColor),
+      };
+    });
+    if (scheme === 'dark') assert.ok(colours.body < 0.2 && colours.text > 0.8, `dark theme: ${JSON.stringify(colours)}`);
+    else assert.ok(colours.body > 0.9 && colours.text < 0.2, `light theme: ${JSON.stringify(colours)}`);
+    assert.ok(colours.map > 0.95, `the map's paper is light in the ${scheme} theme: ${JSON.stringify(colours)}`);
+  }
+});
+
 test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s', async () => {
   const page = await launch(['--disable-gpu']);
   await open(page);
