@@ -19,7 +19,7 @@ const DEFAULT_SETUP = { preset: 'T50U3', structure: 'mixed', tasks: 50, uavs: 3,
 let work = { instance: null, plans: [], shown: -1, compare: -1 };
 const history = new edit.History();
 // What is on screen, not part of the work.
-const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null };
+const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null, phaOnMap: true };
 let mapView;
 let models = [];
 let presets = [];
@@ -582,7 +582,20 @@ function mapState() {
     selected: screen.selected,
     labels: screen.labels,
     highlights: renderNodeView(entry?.result.inspection),
+    history: screen.preview ? null : historyAttention(entry),
   };
+}
+
+// The PHA weights of the round about to be played, when the round view shows them and its
+// box asks for them on the map.
+function historyAttention(entry) {
+  const inspection = entry?.result.inspection;
+  if (!inspection || !screen.phaOnMap || editing()) return null;
+  // The round the round view shows (see renderRoundView), and only when it shows one.
+  if (entry.result.source && entry.result.source.kind !== 'greedy') return null;
+  const round = Math.max(1, Math.min(inspection.rounds.length, Math.floor(screen.t + 1e-9) || 1));
+  const weights = inspection.rounds[round - 1]?.history_attention;
+  return weights?.length ? weights : null;
 }
 
 function drawMap() {
@@ -806,6 +819,14 @@ function renderRoundView() {
     screen.pick = Number(b.dataset.pick);
     renderRoundView();
   }));
+  const onMap = container.querySelector('#pha-on-map');
+  if (onMap) {
+    onMap.checked = screen.phaOnMap;
+    onMap.addEventListener('change', () => {
+      screen.phaOnMap = onMap.checked;
+      drawMap();
+    });
+  }
 }
 
 function renderInstancePanel() {

@@ -94,19 +94,37 @@ export function renderRound(container, inspection, round, pickIndex) {
     + (picks.length === 0 ? '<p class="note">Every UAV was already home.</p>' : `<div class="picks">${buttons}</div>`
       + `<p class="caption">Probabilities before pick ${picks.indexOf(pick) + 1} (UAV ${pick.uav} → ${pick.node === 0 ? 'base' : `task ${pick.node}`}, p = ${pick.probabilities[pick.uav][pick.node].toFixed(3)}); rows are UAVs, columns nodes (0 is the base); masked pairs are blank; the boxes are the round's joint action, the thick one this pick.</p>`
       + '<canvas class="heatmap"></canvas>')
-    + (view.history_attention.length > 0 ? '<p class="caption">PHA: each UAV\'s attention over its own history (nodes it has visited):</p><div class="pha"></div>' : '');
+    + (view.history_attention.length > 0
+      ? '<p class="caption">PHA: each UAV\'s attention over the nodes it has visited (rows are UAVs, columns nodes; darker is more). With the box below ticked, the map rings those nodes in the UAV\'s colour, stronger where the UAV attends more.</p><canvas class="pha-heatmap"></canvas>'
+        + '<label class="toggle"><input type="checkbox" id="pha-on-map" checked> History attention on the map</label>'
+      : '');
   if (pick) heatmap(container.querySelector('canvas.heatmap'), pick, picks);
-  const pha = container.querySelector('.pha');
-  if (pha) {
-    pha.innerHTML = view.history_attention
-      .map((weights, u) => {
-        const visited = weights.map((w, j) => [w, j]).filter(([w]) => w > 1e-4);
-        if (visited.length === 0) return `<div><strong style="color:${colour(u)}">UAV ${u}</strong>: no history yet</div>`;
-        return `<div><strong style="color:${colour(u)}">UAV ${u}</strong>` + bars(visited.map(([, j]) => (j === 0 ? 'base' : `task ${j}`)), visited.map(([w]) => w), { max: 1, fill: colour(u) }) + '</div>';
-      })
-      .join('');
-  }
+  const pha = container.querySelector('canvas.pha-heatmap');
+  if (pha) historyHeatmap(pha, view.history_attention);
   return picks.length;
+}
+
+// Each UAV's PHA weights over the nodes, one row per UAV in its colour, each row scaled to
+// its largest weight.
+function historyHeatmap(canvas, weights) {
+  const rows = weights.length;
+  const columns = weights[0]?.length ?? 0;
+  const cell = Math.max(2, Math.min(14, Math.floor(600 / Math.max(1, columns))));
+  const height = 14;
+  canvas.width = Math.max(1, columns * cell);
+  canvas.height = rows * height;
+  const c = canvas.getContext('2d');
+  weights.forEach((row, u) => {
+    const max = Math.max(1e-9, ...row);
+    c.fillStyle = colour(u);
+    row.forEach((w, j) => {
+      if (w <= 1e-4) return;
+      c.globalAlpha = 0.1 + 0.9 * (w / max);
+      c.fillRect(j * cell, u * height, cell, height - 1);
+    });
+  });
+  c.globalAlpha = 1;
+  canvas.title = 'PHA weights: each UAV over the nodes it has visited; darker is more';
 }
 
 // The chosen joint action is marked: every pair of the round boxed thinly, the pick

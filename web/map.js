@@ -42,7 +42,8 @@ export class MapView {
     return near(instance.base) ? 0 : null;
   }
 
-  // view: {instance, line, compare, t, selected, highlights: [{node, weight}], link: {from, to}}
+  // view: {instance, line, compare, t, selected, highlights: [{node, weight}], history: [UAV][node]
+  // PHA weights, link: {from, to}}
   draw(view) {
     const { context: c, size } = this;
     c.clearRect(0, 0, size, size);
@@ -75,6 +76,26 @@ export class MapView {
         c.lineTo(to[0], to[1]);
         c.stroke();
       }
+      c.lineWidth = 1;
+    }
+
+    // History attention: each UAV's PHA weights as rings in its colour around the nodes it
+    // has visited, stronger where it attends more.
+    if (view.history) {
+      view.history.forEach((weights, u) => {
+        const max = Math.max(1e-9, ...weights);
+        c.strokeStyle = colour(u);
+        c.lineWidth = 4;
+        weights.forEach((w, j) => {
+          if (w / max < 0.02) return;
+          const [x, y] = at(j);
+          c.globalAlpha = 0.15 + 0.85 * (w / max);
+          c.beginPath();
+          c.arc(x, y, TASK_RADIUS + 5 + 4 * (u % 2), 0, 2 * Math.PI);
+          c.stroke();
+        });
+      });
+      c.globalAlpha = 1;
       c.lineWidth = 1;
     }
 

@@ -151,6 +151,22 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   assert.equal(await page.locator('#layers figure.layer').count(), 3);
   // The narration gives the model's probability of each move.
   assert.match(await page.textContent('#narration'), /^Round 1: UAV \d+ takes task \d+ \(p \d\.\d\d\)/);
+
+  // PHA as one compact heatmap, and on the map as rings around the UAVs' visited nodes:
+  // the map's SVG picture has a circle per task, and the rings besides while they are shown.
+  for (let k = 0; k < 3; k++) await page.click('#forward');
+  assert.equal(await page.locator('#round-view canvas.pha-heatmap').count(), 1);
+  const circles = async () => {
+    const [download] = await Promise.all([page.waitForEvent('download'), page.click('#save-svg')]);
+    const file = join(scratch, 'pha.svg');
+    await download.saveAs(file);
+    return (readFileSync(file, 'utf8').match(/<circle /g) || []).length;
+  };
+  assert.ok((await circles()) > 50, 'history attention rings on the map');
+  await page.uncheck('#pha-on-map');
+  assert.equal(await circles(), 50, 'without history attention, a circle per task');
+  await page.check('#pha-on-map');
+  await page.click('#start');
   assert.equal(await page.locator('#round-view canvas.heatmap').count(), 1);
 
   await page.selectOption('#speed', '8');
