@@ -9,6 +9,9 @@ import { animationWebm, picturePng, pictureSvg } from './picture.js';
 import { timeline, remainingAt, colour } from './timeline.js';
 import * as edit from './editor.js';
 import { renderLayers, renderNode, renderRound } from './attention.js';
+import { narration, whyText } from './explain.js';
+import { LINK_LIMIT, deflated, inflated } from './links.js';
+import { PlanningWorker } from './planning.js';
 
 const $ = (id) => document.getElementById(id);
 const STORAGE_KEY = 'c2t.work.v1';
@@ -167,36 +170,6 @@ function setupToHash(setup) {
   return `#${params}`;
 }
 
-// A link that carries the work on the screen: `#w=` and the base64url of the raw-deflated
-// JSON {instance, plan?, label?, round?}, the instance and plan in their file formats. Links
-// longer than LINK_LIMIT are refused with a message: browsers, servers and chat programs
-// cut longer URLs.
-const LINK_LIMIT = 60000;
-
-async function deflated(text) {
-  const stream = new Blob([text]).stream().pipeThrough(new CompressionStream('deflate-raw'));
-  const bytes = new Uint8Array(await new Response(stream).arrayBuffer());
-  let binary = '';
-  for (let i = 0; i < bytes.length; i += 0x8000) binary += String.fromCharCode(...bytes.subarray(i, i + 0x8000));
-  return btoa(binary).replace(/\+/g, '-').replace(/\//g, '_').replace(/=+$/, '');
-}
-
-async function inflated(code) {
-  let binary;
-  try {
-    binary = atob(code.replace(/-/g, '+').replace(/_/g, '/'));
-  } catch {
-    throw new Error('The link is damaged: its data is not base64url.');
-  }
-  const bytes = Uint8Array.from(binary, (c) => c.charCodeAt(0));
-  try {
-    const stream = new Blob([bytes]).stream().pipeThrough(new DecompressionStream('deflate-raw'));
-    return await new Response(stream).text();
-  } catch {
-    throw new Error('The link is damaged: its data does not decompress (was it cut short?).');
-  }
-}
-
 // The link for what is on the screen: the instance, and the plan shown with its round.
 async function workLink() {
   const payload = { instance: core.instanceJson(work.instance) };
@@ -243,52 +216,6 @@ function setupFromHash(hash) {
 }
 
 // ---------------------------------------------------------------- the planning worker
-
-class PlanningWorker {
-  constructor() {
-    this.next = 1;
-    this.pending = new Map();
-    this.start();
-  }
-
-  start() {
-    this.worker = new Worker(new URL('./worker.js', import.meta.url), { type: 'module' });
-    this.worker.onmessage = ({ data }) => {
-      const request = this.pending.get(data.id);
-      if (!request) return;
-      if (data.progress) return request.progress(data.progress);
-      this.pending.delete(data.id);
-      if (data.ok) request.resolve(data.result);
-      else request.reject(new Error(data.error));
-    };
-    // A panic leaves the module unusable: report it, and start a fresh worker.
-    this.worker.onerror = (event) => {
-      this.failAll(new Error(`the planning worker failed: ${event.message ?? 'unknown error'}`));
-      this.worker.terminate();
-      this.start();
-    };
-  }
-
-  failAll(error) {
-    for (const request of this.pending.values()) request.reject(error);
-    this.pending.clear();
-  }
-
-  request(message, progress = () => {}) {
-    const id = this.next++;
-    return new Promise((resolve, reject) => {
-      this.pending.set(id, { resolve, reject, progress });
-      this.worker.postMessage({ id, ...message });
-    });
-  }
-
-  // Stops whatever runs; the models are loaded again on the next request.
-  restart(reason) {
-    this.worker.terminate();
-    this.failAll(new Error(reason));
-    this.start();
-  }
-}
 
 let worker = null;
 function planningWorker() {
@@ -699,68 +626,6 @@ function statusesAt(entry, round) {
   return whyCache.statuses;
 }
 
-const list = (items) => (items.length <= 1 ? String(items[0]) : `${items.slice(0, -1).join(', ')} and ${items[items.length - 1]}`);
-
-function reasonText(reason) {
-  switch (reason.reason) {
-    case 'locked':
-      return `it needs task${reason.missing.length > 1 ? 's' : ''} ${list(reason.missing)} done first`;
-    case 'out_of_range':
-      return `UAV ${reason.uav} would need ${reason.needed.toFixed(3)} of range to fly there and home, and has ${reason.remaining.toFixed(3)} left`;
-    case 'returned':
-      return `UAV ${reason.uav} is back at the base`;
-    case 'unknown':
-      return 'the team has not seen it yet';
-    default:
-      return reason.reason.replaceAll('_', ' ');
-  }
-}
-
-// One sentence on why the task is or is not taken in the round after the one shown.
-function whyText(task, status, round) {
-  switch (status.state) {
-    case 'done':
-      return `Task ${task} was done by UAV ${status.uav} in round ${status.round}.`;
-    case 'taken':
-      return `Task ${task} is taken by UAV ${status.uav} in round ${round}.`;
-    case 'open':
-      return `Task ${task} is open to UAV ${list(status.uavs)} in round ${round}, and the plan takes it with none of them.`;
-    default: {
-      const returned = status.reasons.filter((r) => r.reason === 'returned');
-      const reasons = returned.length === status.reasons.length ? ['every UAV is back at the base'] : status.reasons.filter((r) => r.reason !== 'returned').map(reasonText);
-      return `Task ${task} cannot be taken in round ${round}: ${reasons.join('; ')}.`;
-    }
-  }
-}
-
-// One sentence on the round about to be played (the one after the round shown): each UAV's
-// move, with the model's probability of it when the plan is a model's, and a task that
-// waits for prerequisites, preferring one whose prerequisite is taken in this round.
-function narration(entry, round) {
-  const { trace } = entry.result;
-  if (round > trace.rounds.length) {
-    const m = entry.result.report.metrics;
-    return `The plan is over after ${trace.rounds.length} rounds: ${m.tasks_done} of ${m.tasks} tasks done, ATCR ${m.atcr.toFixed(2)}%.`;
-  }
-  const step = trace.rounds[round - 1];
-  const picks = entry.result.inspection?.rounds?.[round - 1]?.picks ?? [];
-  const p = (uav, node) => {
-    const pick = picks.find((k) => k.uav === uav && k.node === node);
-    return pick ? ` (p ${pick.probabilities[uav][node].toFixed(2)})` : '';
-  };
-  const moves = step.assignments.map(([uav, node]) => `${node === 0 ? `UAV ${uav} heads home` : `UAV ${uav} takes task ${node}`}${p(uav, node)}`);
-  const taking = new Set(step.assignments.map(([, node]) => node));
-  const locked = statusesAt(entry, round)
-    .map((status, k) => ({ task: k + 1, missing: status.state === 'held' ? status.reasons.find((r) => r.reason === 'locked')?.missing : null }))
-    .filter((held) => held.missing);
-  const unlocking = locked.find((held) => held.missing.some((m) => taking.has(m))) ?? locked[0];
-  const waits = unlocking
-    ? `; task ${unlocking.task} waits for task${unlocking.missing.length > 1 ? 's' : ''} ${list(unlocking.missing)}`
-      + (locked.length > 1 ? `, one of ${locked.length} tasks waiting for prerequisites` : '')
-    : '';
-  return `Round ${round}: ${list(moves)}${waits}.`;
-}
-
 let narrated = { entry: null, round: -1 };
 
 function renderNarration() {
@@ -774,7 +639,7 @@ function renderNarration() {
     return;
   }
   try {
-    line.textContent = narration(entry, round);
+    line.textContent = narration(entry, round, statusesAt);
   } catch (error) {
     line.textContent = `No narration: ${errorText(error)}`;
   }

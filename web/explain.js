@@ -1,0 +1,64 @@
+// The sentences that explain a plan: why a task is or is not taken at a round (from the
+// core's statuses, `explainRound`), and one line narrating each round.
+
+export const list = (items) => (items.length <= 1 ? String(items[0]) : `${items.slice(0, -1).join(', ')} and ${items[items.length - 1]}`);
+
+export function reasonText(reason) {
+  switch (reason.reason) {
+    case 'locked':
+      return `it needs task${reason.missing.length > 1 ? 's' : ''} ${list(reason.missing)} done first`;
+    case 'out_of_range':
+      return `UAV ${reason.uav} would need ${reason.needed.toFixed(3)} of range to fly there and home, and has ${reason.remaining.toFixed(3)} left`;
+    case 'returned':
+      return `UAV ${reason.uav} is back at the base`;
+    case 'unknown':
+      return 'the team has not seen it yet';
+    default:
+      return reason.reason.replaceAll('_', ' ');
+  }
+}
+
+// One sentence on why the task is or is not taken in the round after the one shown.
+export function whyText(task, status, round) {
+  switch (status.state) {
+    case 'done':
+      return `Task ${task} was done by UAV ${status.uav} in round ${status.round}.`;
+    case 'taken':
+      return `Task ${task} is taken by UAV ${status.uav} in round ${round}.`;
+    case 'open':
+      return `Task ${task} is open to UAV ${list(status.uavs)} in round ${round}, and the plan takes it with none of them.`;
+    default: {
+      const returned = status.reasons.filter((r) => r.reason === 'returned');
+      const reasons = returned.length === status.reasons.length ? ['every UAV is back at the base'] : status.reasons.filter((r) => r.reason !== 'returned').map(reasonText);
+      return `Task ${task} cannot be taken in round ${round}: ${reasons.join('; ')}.`;
+    }
+  }
+}
+
+// One sentence on the round about to be played (the one after the round shown): each UAV's
+// move, with the model's probability of it when the plan is a model's, and a task that
+// waits for prerequisites, preferring one whose prerequisite is taken in this round.
+export function narration(entry, round, statusesAt) {
+  const { trace } = entry.result;
+  if (round > trace.rounds.length) {
+    const m = entry.result.report.metrics;
+    return `The plan is over after ${trace.rounds.length} rounds: ${m.tasks_done} of ${m.tasks} tasks done, ATCR ${m.atcr.toFixed(2)}%.`;
+  }
+  const step = trace.rounds[round - 1];
+  const picks = entry.result.inspection?.rounds?.[round - 1]?.picks ?? [];
+  const p = (uav, node) => {
+    const pick = picks.find((k) => k.uav === uav && k.node === node);
+    return pick ? ` (p ${pick.probabilities[uav][node].toFixed(2)})` : '';
+  };
+  const moves = step.assignments.map(([uav, node]) => `${node === 0 ? `UAV ${uav} heads home` : `UAV ${uav} takes task ${node}`}${p(uav, node)}`);
+  const taking = new Set(step.assignments.map(([, node]) => node));
+  const locked = statusesAt(entry, round)
+    .map((status, k) => ({ task: k + 1, missing: status.state === 'held' ? status.reasons.find((r) => r.reason === 'locked')?.missing : null }))
+    .filter((held) => held.missing);
+  const unlocking = locked.find((held) => held.missing.some((m) => taking.has(m))) ?? locked[0];
+  const waits = unlocking
+    ? `; task ${unlocking.task} waits for task${unlocking.missing.length > 1 ? 's' : ''} ${list(unlocking.missing)}`
+      + (locked.length > 1 ? `, one of ${locked.length} tasks waiting for prerequisites` : '')
+    : '';
+  return `Round ${round}: ${list(moves)}${waits}.`;
+}
