@@ -9,7 +9,7 @@ import { animationWebm, picturePng, pictureSvg } from './picture.js';
 import { timeline, remainingAt, colour } from './timeline.js';
 import * as edit from './editor.js';
 import { renderLayers, renderNode, renderRound } from './attention.js';
-import { narration, whyText } from './explain.js';
+import { narration, pairText, whyText } from './explain.js';
 import { LINK_LIMIT, deflated, inflated } from './links.js';
 import { PlanningWorker } from './planning.js';
 
@@ -684,6 +684,32 @@ function renderRoundView() {
     screen.pick = Number(b.dataset.pick);
     renderRoundView();
   }));
+  // Pointing at a cell of the decision heatmap says what it holds: the pair's probability,
+  // or why the pair is masked.
+  const canvas = container.querySelector('canvas.heatmap');
+  const view = inspection.rounds[round - 1];
+  if (canvas && view?.picks.length) {
+    const why = document.createElement('p');
+    why.className = 'caption';
+    why.id = 'heatmap-why';
+    why.textContent = 'Point at a cell to see its probability, or why the pair is masked.';
+    canvas.after(why);
+    canvas.addEventListener('pointermove', (event) => {
+      const pick = view.picks[Math.min(screen.pick, view.picks.length - 1)];
+      const rect = canvas.getBoundingClientRect();
+      const columns = pick.probabilities[0].length;
+      const j = Math.floor(((event.clientX - rect.left) / rect.width) * columns);
+      const u = Math.floor(((event.clientY - rect.top) / rect.height) * pick.probabilities.length);
+      if (u < 0 || j < 0 || u >= pick.probabilities.length || j >= columns) return;
+      let statuses = null;
+      try {
+        statuses = statusesAt(entry, round);
+      } catch {
+        statuses = null;
+      }
+      why.textContent = pairText(u, j, pick, view.picks, statuses);
+    });
+  }
   const onMap = container.querySelector('#pha-on-map');
   if (onMap) {
     onMap.checked = screen.phaOnMap;

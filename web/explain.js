@@ -62,3 +62,32 @@ export function narration(entry, round, statusesAt) {
     : '';
   return `Round ${round}: ${list(moves)}${waits}.`;
 }
+
+// Why the decision heatmap shows what it shows for the pair (UAV u, node j) before a pick:
+// its probability when the pair was open, else the reason it was masked, from the picks
+// already made in the round and the core's statuses at the round's start.
+export function pairText(u, j, pick, picks, statuses) {
+  const node = j === 0 ? 'the base' : `task ${j}`;
+  const p = pick.probabilities[u]?.[j];
+  if (p > 1e-7) return `UAV ${u} → ${node}: p = ${p.toFixed(3)} before this pick.`;
+  const before = picks.slice(0, picks.indexOf(pick));
+  const own = before.find((k) => k.uav === u);
+  if (own) return `UAV ${u} → ${node}: masked, UAV ${u} already has ${own.node === 0 ? 'the base' : `task ${own.node}`} this round.`;
+  const taken = j !== 0 && before.find((k) => k.node === j);
+  if (taken) return `UAV ${u} → ${node}: masked, UAV ${taken.uav} takes ${node} this round.`;
+  if (j === 0) return `UAV ${u} → the base: masked, UAV ${u} is back at the base.`;
+  const status = statuses?.[j - 1];
+  switch (status?.state) {
+    case 'done':
+      return `UAV ${u} → ${node}: masked, UAV ${status.uav} did it in round ${status.round}.`;
+    case 'held': {
+      const reasons = status.reasons.filter((r) => r.uav === undefined || r.uav === u);
+      return `UAV ${u} → ${node}: masked, ${(reasons.length ? reasons : status.reasons).map(reasonText).join('; ')}.`;
+    }
+    case 'open':
+    case 'taken':
+      return `UAV ${u} → ${node}: masked for UAV ${u}, which has not the range left to fly there and home or is back at the base.`;
+    default:
+      return `UAV ${u} → ${node}: masked.`;
+  }
+}

@@ -156,6 +156,17 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   // the map's SVG picture has a circle per task, and the rings besides while they are shown.
   for (let k = 0; k < 3; k++) await page.click('#forward');
   assert.equal(await page.locator('#round-view canvas.pha-heatmap').count(), 1);
+  // Pointing at the decision heatmap: an open pair's probability, a masked pair's reason.
+  await page.locator('#round-view canvas.heatmap').scrollIntoViewIfNeeded();
+  const heat = await page.locator('#round-view canvas.heatmap').boundingBox();
+  const columns = 51;
+  const said = [];
+  for (let j = 0; j < columns; j++) {
+    await page.mouse.move(heat.x + ((j + 0.5) / columns) * heat.width, heat.y + heat.height / 6);
+    said.push(await page.textContent('#heatmap-why'));
+  }
+  assert.ok(said.some((t) => /^UAV 0 → (task \d+|the base): p = \d\.\d{3} before this pick\.$/.test(t)), said.join('\n'));
+  assert.ok(said.some((t) => /^UAV 0 → task \d+: masked, (UAV \d+ did it in round \d|it needs tasks? [\d, and]+ done first|UAV 0 would need|UAV \d+ takes task)/.test(t)), said.join('\n'));
   const circles = async () => {
     const [download] = await Promise.all([page.waitForEvent('download'), page.click('#save-svg')]);
     const file = join(scratch, 'pha.svg');
