@@ -3,7 +3,7 @@
 // attention views. The core (pkg/, built from web/src/lib.rs) does everything that is
 // about instances and plans: generating, checking, reading and writing files; the
 // worker (worker.js) runs the solvers.
-import init, * as core from '../pkg/c2t_web.js';
+import init, * as core from '../pkg/core/c2t_web.js';
 import { MapView } from './map.js';
 import { animationWebm, picturePng, pictureSvg } from './picture.js';
 import { timeline, remainingAt, colour } from './timeline.js';
@@ -236,7 +236,13 @@ function showProgress(p) {
   const bar = $('progress');
   const text = $('progress-text');
   bar.hidden = false;
-  if (p.phase === 'download') {
+  if (p.phase === 'code') {
+    if (p.total > 0) {
+      bar.max = p.total;
+      bar.value = p.loaded;
+    } else bar.removeAttribute('value');
+    text.textContent = `Loading the network's code (once): ${(p.loaded / 1e6).toFixed(1)}${p.total ? ` of ${(p.total / 1e6).toFixed(1)}` : ''} MB`;
+  } else if (p.phase === 'download') {
     if (p.total > 0) {
       bar.max = p.total;
       bar.value = p.loaded;

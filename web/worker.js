@@ -7,13 +7,36 @@
 // Results carry `planningMs`, the time the solver itself took. Replies are
 // {id, ok: true, result} or {id, ok: false, error}; on the way it may
 // post {id, progress: {...}}.
-import init, { Planner, solve } from '../pkg/c2t_web.js';
+//
+// The solvers without a network come from the core's small build (pkg/core/); the
+// network's build (pkg/, with burn) is fetched, with its download shown, only when a model
+// is first asked for.
+import init, { solve } from '../pkg/core/c2t_web.js';
 
 // Deep enough that a panic's stack (printed by console_error_panic_hook) reaches our code.
 Error.stackTraceLimit = 60;
 
 const ready = init();
 const planners = new Map(); // url -> Promise<Planner>
+let network = null; // Promise of the network's module, once asked for
+
+// The network's module, initialized from its wasm fetched with progress.
+function networkModule(progress) {
+  if (!network) {
+    network = (async () => {
+      const module = await import('../pkg/c2t_web.js');
+      const url = new URL('../pkg/c2t_web_bg.wasm', import.meta.url).href;
+      const bytes = await fetchBytes(url, (p) => progress({ ...p, phase: 'code' }));
+      await module.default({ module_or_path: bytes });
+      return module;
+    })();
+    // A failed load is not remembered, so that the next request tries again.
+    network.catch(() => {
+      network = null;
+    });
+  }
+  return network;
+}
 
 // WebGPU only where the browser really gives an adapter; otherwise the CPU backend.
 async function webgpuAvailable() {
@@ -25,8 +48,8 @@ async function webgpuAvailable() {
   }
 }
 
-// Fetches a model file, reporting how much of it has arrived.
-async function fetchModel(url, progress) {
+// Fetches a file (a model, or the network's wasm), reporting how much of it has arrived.
+async function fetchBytes(url, progress) {
   const response = await fetch(url);
   if (!response.ok) throw new Error(`${url}: the server answered ${response.status} ${response.statusText}`);
   const total = Number(response.headers.get('Content-Length')) || 0;
@@ -54,7 +77,8 @@ function planner(url, backend, progress) {
   if (!planners.has(url)) {
     const loading = (async () => {
       await ready;
-      const bytes = await fetchModel(url, progress);
+      const { Planner } = await networkModule(progress);
+      const bytes = await fetchBytes(url, progress);
       const webgpu = backend !== 'cpu' && (await webgpuAvailable());
       progress({ phase: 'load', webgpu });
       return Planner.load(bytes, webgpu);

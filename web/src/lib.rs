@@ -7,18 +7,21 @@
 //! writes the same files as the command line. Errors are `Error` objects whose message is
 //! the core's own, with the path of the offending field.
 //!
+//! With the `model` feature (the default) it also has [`Planner`], the policy network:
+//! that build is the planning worker's. Without it, the core alone is the page's main
+//! thread's build, a tenth of the size.
+//!
 //! Natively this crate is empty: it exists only for `wasm32-unknown-unknown`.
 #![cfg(target_arch = "wasm32")]
 
-use std::cell::RefCell;
-use std::rc::Rc;
+#[cfg(feature = "model")]
+mod planner;
+#[cfg(feature = "model")]
+pub use planner::Planner;
 
-use burn::prelude::Device;
 use c2t::generator::{GeneratorConfig, Structure, PRESETS};
-use c2t::model::decode::{plan_async, InferenceOptions};
-use c2t::model::store::from_bytes;
 use c2t::search::SearchOptions;
-use c2t::{EnvOptions, Instance, LoadedModel, Plan, Rollout, Solver};
+use c2t::{EnvOptions, Instance, Plan, Rollout, Solver};
 use serde::{Deserialize, Serialize};
 use wasm_bindgen::prelude::*;
 
@@ -145,28 +148,20 @@ pub fn plan_json(plan: JsValue) -> Result<String, JsError> {
     Ok(plan_from_js(plan)?.to_json())
 }
 
-/// A plan with what the page shows of it.
+/// A plan with what the page shows of it: `{plan, trace, report}` (a model's plan adds its
+/// `source` and `inspection`).
 #[derive(Serialize)]
 struct Planned<'a> {
     plan: serde_json::Value,
     trace: serde_json::Value,
     report: &'a c2t::Report,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    source: Option<c2t::model::decode::PlanSource>,
-    #[serde(skip_serializing_if = "Option::is_none")]
-    inspection: Option<&'a c2t::model::decode::Inspection>,
 }
 
-fn planned(
-    instance: &Instance,
-    rollout: &Rollout,
-    source: Option<c2t::model::decode::PlanSource>,
-    inspection: Option<&c2t::model::decode::Inspection>,
-) -> Result<JsValue, JsError> {
+fn planned(instance: &Instance, rollout: &Rollout) -> Result<JsValue, JsError> {
     let report = c2t::validate(instance, &rollout.plan);
     let plan = serde_json::from_str(&rollout.plan.to_json()).map_err(error)?;
     let trace = serde_json::from_str(&rollout.trace.to_json()).map_err(error)?;
-    to_js(&Planned { plan, trace, report: &report, source, inspection })
+    to_js(&Planned { plan, trace, report: &report })
 }
 
 /// Reads a `c2t-plan/1` or `c2t-trace/1` file for an instance, checks it with the
@@ -194,7 +189,7 @@ pub fn import_plan(instance: JsValue, text: &str) -> Result<JsValue, JsError> {
         return Err(error(format!("the plan does not fit this instance: {}", violations.join("; "))));
     }
     let env = c2t::replay(&instance, &plan, EnvOptions::default()).map_err(error)?;
-    planned(&instance, &Rollout::of(&env), None, None)
+    planned(&instance, &Rollout::of(&env))
 }
 
 /// What [`solve`] is asked to do.
@@ -260,93 +255,5 @@ pub fn solve(instance: JsValue, request: JsValue, progress: Option<js_sys::Funct
         now - started < request.time_limit_ms
     };
     let rollout = c2t::solve_with_stop(&instance, EnvOptions::default(), &solver, &mut keep_going).map_err(error)?;
-    planned(&instance, &rollout, None, None)
-}
-
-thread_local! {
-    /// The device in use and its name. burn registers a WebGPU runtime once per page, so
-    /// every model shares the first device that came up.
-    static DEVICE: RefCell<Option<(Device, &'static str)>> = const { RefCell::new(None) };
-}
-
-/// The WebGPU device when asked for and the browser gives one, otherwise the CPU.
-async fn device(want_webgpu: bool) -> (Device, &'static str) {
-    if let Some(known) = DEVICE.with(|d| d.borrow().clone()) {
-        return known;
-    }
-    let mut chosen = (Device::flex(), "cpu");
-    if want_webgpu {
-        match Device::wgpu_options().graphics_api(burn::tensor::wgpu::WgpuBackend::WebGpu).init_async().await {
-            Ok(device) => chosen = (device, "webgpu"),
-            Err(e) => web_sys::console::warn_1(&format!("WebGPU did not come up ({e:?}); planning on the CPU").into()),
-        }
-    }
-    DEVICE.with(|d| *d.borrow_mut() = Some(chosen.clone()));
-    chosen
-}
-
-/// A trained model, ready to plan.
-#[wasm_bindgen]
-pub struct Planner {
-    model: Rc<LoadedModel>,
-    backend: &'static str,
-}
-
-#[wasm_bindgen]
-impl Planner {
-    /// Loads a `.c2t` model file's bytes onto WebGPU (when `webgpu` is true and the
-    /// browser gives an adapter) or the CPU.
-    pub async fn load(bytes: Vec<u8>, webgpu: bool) -> Result<Planner, JsError> {
-        let (device, backend) = device(webgpu).await;
-        let (header, network) = from_bytes(&bytes, &device).map_err(error)?;
-        Ok(Planner { model: Rc::new(LoadedModel { header, network, device }), backend })
-    }
-
-    /// The backend the model runs on: `webgpu` or `cpu`.
-    #[wasm_bindgen(getter)]
-    pub fn backend(&self) -> String {
-        self.backend.to_string()
-    }
-
-    /// The model file's header: `{format, config, metadata}`.
-    #[wasm_bindgen(getter)]
-    pub fn header(&self) -> Result<JsValue, JsError> {
-        to_js(&self.model.header)
-    }
-
-    /// Plans an instance: `options = {samples, symmetries, inspect}`. Resolves to `{plan,
-    /// trace, report, source, inspection}`, where `source` says which decoding gave the
-    /// kept plan and `inspection` (when asked for) is that of the plain greedy decoding.
-    pub fn plan(&self, instance: JsValue, options: JsValue) -> Result<js_sys::Promise, JsError> {
-        #[derive(Deserialize, Default)]
-        #[serde(default, deny_unknown_fields)]
-        struct PlanRequest {
-            samples: usize,
-            symmetries: bool,
-            inspect: bool,
-        }
-        let instance = instance_from_js(instance)?;
-        let request: PlanRequest = if options.is_undefined() || options.is_null() {
-            PlanRequest::default()
-        } else {
-            from_js(options, "plan options")?
-        };
-        let model = Rc::clone(&self.model);
-        Ok(wasm_bindgen_futures::future_to_promise(async move {
-            let inference = InferenceOptions { samples: request.samples, symmetries: request.symmetries, seed: 0 };
-            let planned_model = plan_async(
-                &model.network,
-                &model.header.config,
-                &instance,
-                EnvOptions::default(),
-                inference,
-                request.inspect,
-                &model.device,
-            )
-            .await
-            .map_err(|e| JsValue::from(error(e)))?;
-            planned(&instance, &planned_model.rollout, Some(planned_model.source), planned_model.inspection.as_ref())
-                .map_err(JsValue::from)
-        }))
-    }
+    planned(&instance, &rollout)
 }
