@@ -11,7 +11,7 @@ use std::process::Command;
 
 use burn::prelude::*;
 use c2t::model::backend::DeviceChoice;
-use c2t::model::decode::{decode, Selection};
+use c2t::model::decode::{Decoding, Selection};
 use c2t::model::store::from_bytes;
 use c2t::{EnvOptions, Instance};
 
@@ -31,9 +31,7 @@ fn cpu_and_wgpu_give_the_same_greedy_plan() {
     let mut outcomes = Vec::new();
     for device in [Device::flex(), gpu] {
         let (header, network) = from_bytes(MODEL, &device).unwrap();
-        let decoded =
-            decode(&network, &header.config, &[&instance], EnvOptions::default(), Selection::Greedy, false, &device)
-                .unwrap();
+        let decoded = Decoding::new(&network, &header.config, &device).run(&[&instance]).unwrap();
         let log_prob: Vec<f32> = decoded.log_probs.into_data().convert::<f32>().try_to_vec::<f32>().unwrap();
         outcomes.push((decoded.rollouts[0].plan.clone(), log_prob[0]));
     }

@@ -7,9 +7,9 @@
 use std::time::Duration;
 
 use burn::prelude::*;
-use c2t::model::decode::{decode, decode_on_device, Selection};
+use c2t::model::decode::{decode_on_device, Decoding, Selection};
 use c2t::model::{PolicyConfig, Variant};
-use c2t::{generate, EnvOptions, Instance, Preset};
+use c2t::{generate, Instance, Preset};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion, Throughput};
 
 fn instances(preset: &str, count: u64) -> Vec<Instance> {
@@ -28,9 +28,7 @@ fn greedy_inference(c: &mut Criterion) {
         let refs: Vec<&Instance> = batch_instances.iter().collect();
         group.throughput(Throughput::Elements(batch));
         group.bench_with_input(BenchmarkId::new(preset, format!("batch{batch}")), &refs, |b, refs| {
-            b.iter(|| {
-                decode(&network, &config, refs, EnvOptions::default(), Selection::Greedy, false, &device).unwrap()
-            })
+            b.iter(|| Decoding::new(&network, &config, &device).run(refs).unwrap())
         });
         // The same decoding with the environment on the device (`decode_on_device`).
         group.bench_with_input(BenchmarkId::new(preset, format!("batch{batch}-device-env")), &refs, |b, refs| {

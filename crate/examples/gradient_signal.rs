@@ -18,11 +18,11 @@ use std::collections::BTreeMap;
 use burn::module::{Module, ModuleVisitor, Param};
 use burn::optim::GradientsParams;
 use burn::prelude::*;
-use c2t::model::decode::{decode, Selection};
+use c2t::model::decode::{Decoding, Selection};
 use c2t::model::store::from_bytes;
 use c2t::symmetry::transformed;
 use c2t::train::shared_advantages;
-use c2t::{generate, EnvOptions, GeneratorConfig, Instance, Structure};
+use c2t::{generate, GeneratorConfig, Instance, Structure};
 
 /// Every float parameter's gradient as numbers, by path (BatchNorm statistics left out).
 struct Collect<'a> {
@@ -69,15 +69,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let views: Vec<Instance> =
             instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
-        let sampled = decode(
-            &network,
-            &header.config,
-            &refs,
-            EnvOptions::default(),
-            Selection::Sample(b as u64),
-            false,
-            &autodiff,
-        )?;
+        let sampled =
+            Decoding::new(&network, &header.config, &autodiff).selection(Selection::Sample(b as u64)).run(&refs)?;
         let rates: Vec<f64> = views.iter().zip(&sampled.rollouts).map(|(i, r)| r.reward / i.total_reward()).collect();
         let advantages: Vec<f32> = shared_advantages(&rates, views_per).iter().map(|&a| a as f32).collect();
         let n = advantages.len();

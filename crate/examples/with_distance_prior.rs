@@ -17,7 +17,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     if let [model] = args.as_slice() {
         let (_, network) = from_bytes(&std::fs::read(model)?, &device)?;
         match network.decoder.distance_prior() {
-            Some(prior) => println!("w_leg, w_range = {:?}", prior.weights().into_data().to_vec::<f32>()?),
+            Some(prior) => println!(
+                "w_leg, w_range = {:?}",
+                prior.weights().into_data().try_to_vec::<f32>().map_err(|e| format!("{e:?}"))?
+            ),
             None => println!("{model} has no distance prior"),
         }
         return Ok(());

@@ -6,7 +6,7 @@ use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use c2t::model::decode::{
-    decode, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, InferenceOptions, Selection,
+    decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, Decoding, InferenceOptions, Selection,
     TeacherOrder,
 };
 use c2t::model::features::node_inputs;
@@ -114,7 +114,8 @@ fn every_decoded_plan_is_valid_for_every_variant_and_selection() {
         let (config, network) = small(variant);
         for selection in [Selection::Greedy, Selection::Sample(3)] {
             for options in [EnvOptions::default(), EnvOptions::with_perception_radius(0.3).unwrap()] {
-                let decoded = decode(&network, &config, &refs, options, selection, false, &device()).unwrap();
+                let decoded =
+                    Decoding::new(&network, &config, &device()).env(options).selection(selection).run(&refs).unwrap();
                 assert_eq!(decoded.rollouts.len(), batch.len());
                 for (instance, rollout) in batch.iter().zip(&decoded.rollouts) {
                     let report = validate(instance, &rollout.plan);
@@ -208,10 +209,7 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
     let distinct = |plans: Vec<&c2t::Plan>| plans.iter().enumerate().filter(|(i, p)| !plans[..*i].contains(*p)).count();
     assert!(distinct(greedy_views.rollouts.iter().map(|r| &r.plan).collect()) > 1, "the 8 views decode to one plan");
     let sampled: Vec<_> = (0..4)
-        .map(|s| {
-            decode(&network, &config, &[instance], EnvOptions::default(), Selection::Sample(s), false, &device())
-                .unwrap()
-        })
+        .map(|s| Decoding::new(&network, &config, &device()).selection(Selection::Sample(s)).run(&[instance]).unwrap())
         .collect();
     assert!(distinct(sampled.iter().map(|d| &d.rollouts[0].plan).collect()) > 1, "4 samples gave one plan");
     let greedy =
@@ -229,8 +227,7 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
 fn the_inspection_covers_layers_rounds_and_picks() {
     let (config, network) = small(Variant::C2tJa);
     let instance = &instances(1, 12, 2)[0];
-    let decoded =
-        decode(&network, &config, &[instance], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+    let decoded = Decoding::new(&network, &config, &device()).inspect(true).run(&[instance]).unwrap();
     let inspection = decoded.inspection.unwrap();
     assert_eq!(inspection.channels, ["succ-1", "pred-1", "succ-2", "pred-2", "succ-3", "pred-3"]);
     assert_eq!(inspection.layers.len(), 2);
@@ -313,8 +310,7 @@ fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
     .unwrap();
     for seed in 0..5 {
         let decoded =
-            decode(&network, &config, &[&instance], EnvOptions::default(), Selection::Sample(seed), false, &device())
-                .unwrap();
+            Decoding::new(&network, &config, &device()).selection(Selection::Sample(seed)).run(&[&instance]).unwrap();
         let plan = &decoded.rollouts[0].plan;
         assert!(validate(&instance, plan).is_valid());
         assert!(plan.routes.iter().flatten().all(|&t| t == 3), "{plan:?}");
@@ -330,8 +326,7 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let network = init_seeded(&config, &autodiff, 0);
     let batch = instances(2, 10, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let decoded =
-        decode(&network, &config, &refs, EnvOptions::default(), Selection::Sample(1), false, &autodiff).unwrap();
+    let decoded = Decoding::new(&network, &config, &autodiff).selection(Selection::Sample(1)).run(&refs).unwrap();
     let loss = decoded.log_probs.sum().neg();
     let grads = loss.backward();
     let params = burn::optim::GradientsParams::from_grads(grads, &network);
@@ -631,7 +626,7 @@ fn greedy_decode(
     batch: &[&Instance],
     device: &Device,
 ) -> c2t::model::decode::Decoded {
-    decode(network, config, batch, EnvOptions::default(), Selection::Greedy, false, device).unwrap()
+    Decoding::new(network, config, device).run(batch).unwrap()
 }
 
 /// A small C2T-JA network on `on` whose greedy episodes on `batch` all do tasks, so that
@@ -744,8 +739,7 @@ fn calibration_is_a_plain_mean_that_forgets_earlier_statistics() {
 
     let probe = &instances(1, 16, 2)[0];
     let probabilities = |net: &PolicyNetwork| {
-        let decoded =
-            decode(net, &config, &[probe], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+        let decoded = Decoding::new(net, &config, &device()).inspect(true).run(&[probe]).unwrap();
         decoded
             .inspection
             .unwrap()
@@ -771,7 +765,7 @@ fn decoding_on_the_device_matches_decoding_with_the_core() {
     let batch = instances(5, 18, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
     for selection in [Selection::Greedy, Selection::Sample(5)] {
-        let core = decode(&network, &config, &refs, EnvOptions::default(), selection, false, &device()).unwrap();
+        let core = Decoding::new(&network, &config, &device()).selection(selection).run(&refs).unwrap();
         let on_device = decode_on_device(&network, &config, &refs, selection, &device()).unwrap();
         // Episodes that end at once would compare nothing of the environments' dynamics.
         let done: usize = core.rollouts.iter().map(|r| r.plan.routes.iter().map(Vec::len).sum::<usize>()).sum();
@@ -801,8 +795,7 @@ fn each_ablation_removes_its_component() {
         (Variant::AmJoint, false, false, 0),
     ] {
         let (config, network) = small(variant);
-        let decoded =
-            decode(&network, &config, &[instance], EnvOptions::default(), Selection::Greedy, true, &device()).unwrap();
+        let decoded = Decoding::new(&network, &config, &device()).inspect(true).run(&[instance]).unwrap();
         let inspection = decoded.inspection.unwrap();
         for layer in &inspection.layers {
             assert_eq!(layer.channel_weights.len(), channels, "{variant:?}: channel weights");
@@ -835,7 +828,7 @@ fn hidden_tasks_never_reach_the_network() {
             .unwrap()
     };
     let first_decision = |instance: &Instance| {
-        let decoded = decode(&network, &config, &[instance], options, Selection::Greedy, true, &device()).unwrap();
+        let decoded = Decoding::new(&network, &config, &device()).env(options).inspect(true).run(&[instance]).unwrap();
         decoded.inspection.unwrap().rounds[0].picks[0].probabilities.clone()
     };
     let before = first_decision(instance);

@@ -8,11 +8,11 @@ use std::time::{Duration, Instant};
 use burn::prelude::*;
 
 use crate::model::float_tensors;
-use c2t::model::decode::{decode, Selection};
+use c2t::model::decode::Decoding;
 use c2t::model::store::from_bytes;
 use c2t::stats::paired_t_test_greater;
 use c2t::train::TrainConfig;
-use c2t::{generate, EnvOptions, GeneratorConfig, Instance, Structure};
+use c2t::{generate, GeneratorConfig, Instance, Structure};
 
 const CONFIG: &str = r#"
 variant = "c2t-ja"
@@ -81,16 +81,7 @@ fn outcome(out: &Path) -> (Vec<serde_json::Value>, Vec<c2t::Plan>, Vec<f32>) {
     let (mut plans, mut log_probs) = (Vec::new(), Vec::new());
     for network in [Some(state.policy.fork(&device)), state.average] {
         let Some(network) = network else { continue };
-        let decoded = decode(
-            &network,
-            &config.policy_config().unwrap(),
-            &refs,
-            EnvOptions::default(),
-            Selection::Greedy,
-            false,
-            &device,
-        )
-        .unwrap();
+        let decoded = Decoding::new(&network, &config.policy_config().unwrap(), &device).run(&refs).unwrap();
         plans.extend(decoded.rollouts.iter().map(|r| r.plan.clone()));
         log_probs.extend(decoded.log_probs.try_into_vec_as::<f32>().unwrap());
     }
@@ -483,16 +474,7 @@ fn models_are_calibrated_in_training_and_afterwards() {
     let (header, network) = from_bytes(&std::fs::read(out_path).unwrap(), &Device::flex()).unwrap();
     assert!(header.metadata["batch_norm"].contains("calibrated on 3 batches"), "{:?}", header.metadata);
     let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
-    let decoded = decode(
-        &network,
-        &header.config,
-        &[&instance],
-        EnvOptions::default(),
-        Selection::Greedy,
-        false,
-        &Device::flex(),
-    )
-    .unwrap();
+    let decoded = Decoding::new(&network, &header.config, &Device::flex()).run(&[&instance]).unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
     assert_eq!(header.config.round_statistics, None);
 
@@ -515,16 +497,7 @@ fn models_are_calibrated_in_training_and_afterwards() {
         "{:?}",
         header.metadata
     );
-    let decoded = decode(
-        &network,
-        &header.config,
-        &[&instance],
-        EnvOptions::default(),
-        Selection::Greedy,
-        false,
-        &Device::flex(),
-    )
-    .unwrap();
+    let decoded = Decoding::new(&network, &header.config, &Device::flex()).run(&[&instance]).unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
     let continued = dir.join("continued");
     let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
@@ -563,16 +536,7 @@ fn models_are_calibrated_in_training_and_afterwards() {
     let (header, network) = from_bytes(&std::fs::read(frozen.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
     assert_eq!(header.config.frozen_decoder_statistics, Some(true));
     assert!(network.decoder.frozen_statistics());
-    let decoded = decode(
-        &network,
-        &header.config,
-        &[&instance],
-        EnvOptions::default(),
-        Selection::Greedy,
-        false,
-        &Device::flex(),
-    )
-    .unwrap();
+    let decoded = Decoding::new(&network, &header.config, &Device::flex()).run(&[&instance]).unwrap();
     assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
 
     let error = |out: std::process::Output| {
@@ -602,16 +566,7 @@ fn training_decodes_on_the_device_when_asked() {
         assert!(train(&run, &config, false).wait().unwrap().success(), "{baseline}");
         let (header, network) = from_bytes(&std::fs::read(run.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
         let instance = generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 5, 0).unwrap();
-        let decoded = decode(
-            &network,
-            &header.config,
-            &[&instance],
-            EnvOptions::default(),
-            Selection::Greedy,
-            false,
-            &Device::flex(),
-        )
-        .unwrap();
+        let decoded = Decoding::new(&network, &header.config, &Device::flex()).run(&[&instance]).unwrap();
         assert!(c2t::validate(&instance, &decoded.rollouts[0].plan).is_valid());
     }
     let bad =

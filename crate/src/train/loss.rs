@@ -5,7 +5,7 @@ use burn::prelude::*;
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::decode::{
-    decode, teacher_log_probs_after, teacher_log_probs_side_by_side, DecodeError, Selection, TeacherScoring,
+    teacher_log_probs_after, teacher_log_probs_side_by_side, DecodeError, Decoding, TeacherScoring,
 };
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::{derive_seed, Rng};
@@ -61,7 +61,7 @@ pub(super) fn imitation_loss(
         // decoding with them completed about 10 points fewer tasks than the calibrated
         // policy, and the teacher would have corrected episodes the policy never plays.
         TeacherStart::Policy | TeacherStart::PolicyPrefix => {
-            decode(policy, policy_config, &refs, options, Selection::Greedy, false, training)?.rollouts
+            Decoding::new(policy, policy_config, training).env(options).run(&refs)?.rollouts
         }
     };
     let mut teachers = Vec::with_capacity(instances.len());

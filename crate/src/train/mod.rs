@@ -47,10 +47,9 @@ use burn::prelude::*;
 use serde::{Deserialize, Serialize};
 
 use crate::instance::Instance;
-use crate::mdp::EnvOptions;
 use crate::model::average::move_average;
 use crate::model::calibrate::calibrate_batch_norm;
-use crate::model::decode::{decode, DecodeError, Selection};
+use crate::model::decode::{DecodeError, Decoding};
 use crate::model::store::{self, StoreError};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::derive_seed;
@@ -186,7 +185,7 @@ pub fn greedy_rates(
     let mut rates = Vec::with_capacity(instances.len());
     for part in instances.chunks(chunk.max(1)) {
         let refs: Vec<&Instance> = part.iter().collect();
-        let decoded = decode(network, config, &refs, EnvOptions::default(), Selection::Greedy, false, device)?;
+        let decoded = Decoding::new(network, config, device).run(&refs)?;
         rates.extend(completion_rates(part, decoded.rollouts.iter().map(|r| r.reward)));
     }
     Ok(rates)

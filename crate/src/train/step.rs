@@ -6,8 +6,7 @@ use burn::optim::GradientsParams;
 use burn::prelude::*;
 
 use crate::instance::Instance;
-use crate::mdp::EnvOptions;
-use crate::model::decode::{decode, decode_on_device, Decoded, Selection};
+use crate::model::decode::{decode_on_device, Decoded, Decoding, Selection};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::derive_seed;
 use crate::symmetry::transformed;
@@ -136,7 +135,7 @@ impl BatchStep<'_> {
     ) -> Result<Decoded, TrainError> {
         Ok(match self.config.environment {
             EnvironmentKind::Core => {
-                decode(network, self.policy_config, instances, EnvOptions::default(), selection, false, device)?
+                Decoding::new(network, self.policy_config, device).selection(selection).run(instances)?
             }
             EnvironmentKind::Device => decode_on_device(network, self.policy_config, instances, selection, device)?,
         })

@@ -5,7 +5,7 @@ use burn::optim::GradientsParams;
 
 use super::*;
 use crate::generator::{generate, GeneratorConfig, Structure};
-use crate::model::decode::{TeacherOrder, TeacherScoring};
+use crate::model::decode::{Selection, TeacherOrder, TeacherScoring};
 use crate::symmetry::transformed;
 
 /// `initial_state` under a lock, with every parameter read before the lock is let go.
@@ -179,8 +179,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
             let policy_config = config.policy_config().unwrap();
             let sampling = Selection::Sample(derive_seed(11, 0));
             let sampled =
-                decode(&state.policy, &policy_config, &refs, EnvOptions::default(), sampling, false, &training)
-                    .unwrap();
+                Decoding::new(&state.policy, &policy_config, &training).selection(sampling).run(&refs).unwrap();
             let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
             let advantages = shared_advantages(&rates, views_per);
             let mixed = advantages.iter().any(|&a| a > 1e-9) && advantages.iter().any(|&a| a < -1e-9);
@@ -450,8 +449,7 @@ fn a_teacher_started_from_the_policy_never_trails_the_policy() {
         let autodiff = device.clone().autodiff();
         let refs: Vec<&Instance> = instances.iter().collect();
         let policy = state.policy.valid().train();
-        let decoded =
-            decode(&policy, &policy_config, &refs, EnvOptions::default(), Selection::Greedy, false, &autodiff).unwrap();
+        let decoded = Decoding::new(&policy, &policy_config, &autodiff).run(&refs).unwrap();
         let own = completion_rates(&instances, decoded.rollouts.iter().map(|r| r.reward));
         let (loss, teacher, start) =
             imitation_loss(&config, &policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();

@@ -30,7 +30,7 @@ pub fn decode_on_device(
 /// episode is over (one flag per instance). The picks of all rounds come back in one read
 /// at the end and are replayed through the core's MDP, which checks every pair, so every
 /// plan is the core's and passes the validator. Full information, no inspection; the
-/// log-probabilities are tracked by autodiff on an autodiff device, as [`decode`]'s are.
+/// log-probabilities are tracked by autodiff on an autodiff device, as [`super::Decoding::run`]'s are.
 pub async fn decode_on_device_async(
     network: &PolicyNetwork,
     config: &PolicyConfig,

@@ -16,7 +16,7 @@
 //! Decoding is `async` because WebGPU in the browser can read a tensor back only
 //! asynchronously; each round's reads (the chosen pairs, and what is inspected) are
 //! gathered into one tensor and read once. Native callers use the blocking wrappers
-//! ([`decode`], [`plan`]), which drive the same future to completion.
+//! ([`Decoding::run`], [`plan`]), which drive the same future to completion.
 //!
 //! This module holds the loop and the picking; beside it:
 //! - `device`: [`decode_on_device`], the environment on the device;
@@ -75,35 +75,57 @@ pub struct Decoded {
     pub inspection: Option<Inspection>,
 }
 
-/// Decodes a batch of instances with the network, blocking until done. Not for a
-/// browser's WebGPU device, whose reads complete only when the page's event loop runs:
-/// use [`decode_async`] there.
-pub fn decode(
-    network: &PolicyNetwork,
-    config: &PolicyConfig,
-    instances: &[&Instance],
-    env_options: EnvOptions,
+/// A decoding of batches with a network: the network, its configuration and its device,
+/// and the options that vary from call to call, each with its default: full information,
+/// greedy picks, no inspection.
+///
+/// ```ignore
+/// let decoded = Decoding::new(&network, &config, &device).selection(Selection::Sample(7)).run(&batch)?;
+/// ```
+#[derive(Clone, Copy)]
+pub struct Decoding<'a> {
+    network: &'a PolicyNetwork,
+    config: &'a PolicyConfig,
+    device: &'a Device,
+    env: EnvOptions,
     selection: Selection,
     inspect: bool,
-    device: &Device,
-) -> Result<Decoded, DecodeError> {
-    block_on(decode_async(network, config, instances, env_options, selection, inspect, device))
 }
 
-/// Decodes a batch of instances with the network.
-pub async fn decode_async(
-    network: &PolicyNetwork,
-    config: &PolicyConfig,
-    instances: &[&Instance],
-    env_options: EnvOptions,
-    selection: Selection,
-    inspect: bool,
-    device: &Device,
-) -> Result<Decoded, DecodeError> {
-    decode_with(network, config, instances, env_options, Picker::Policy(selection), inspect, device, &mut || ()).await
+impl<'a> Decoding<'a> {
+    pub fn new(network: &'a PolicyNetwork, config: &'a PolicyConfig, device: &'a Device) -> Self {
+        Self { network, config, device, env: EnvOptions::default(), selection: Selection::Greedy, inspect: false }
+    }
+
+    /// What the UAVs know: full information (the default) or a perception radius.
+    pub fn env(self, env: EnvOptions) -> Self {
+        Self { env, ..self }
+    }
+
+    /// How the pairs are picked: greedily (the default) or sampled.
+    pub fn selection(self, selection: Selection) -> Self {
+        Self { selection, ..self }
+    }
+
+    /// Whether the first instance's decoding is inspected (see [`Inspection`]).
+    pub fn inspect(self, inspect: bool) -> Self {
+        Self { inspect, ..self }
+    }
+
+    /// Decodes a batch, blocking until done. Not for a browser's WebGPU device, whose reads
+    /// complete only when the page's event loop runs: use [`Decoding::run_async`] there.
+    pub fn run(&self, instances: &[&Instance]) -> Result<Decoded, DecodeError> {
+        block_on(self.run_async(instances))
+    }
+
+    /// Decodes a batch.
+    pub async fn run_async(&self, instances: &[&Instance]) -> Result<Decoded, DecodeError> {
+        let picker = Picker::Policy(self.selection);
+        decode_with(self.network, self.config, instances, self.env, picker, self.inspect, self.device, &mut || ()).await
+    }
 }
 
-/// Decodes a batch like [`decode`] without inspection, calling `after_round` once after
+/// Decodes a batch like [`Decoding::run`] without inspection, calling `after_round` once after
 /// each round's forward pass: BatchNorm calibration reads the decoder's per-round batch
 /// statistics there.
 pub(crate) fn decode_observed(

@@ -12,7 +12,7 @@ use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::policy::Rollout;
 use crate::validate::validate;
 
-use super::{block_on, decode_async, DecodeError, Inspection, Selection};
+use super::{block_on, DecodeError, Decoding, Inspection, Selection};
 
 /// Inference-time options beyond plain greedy decoding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -81,7 +81,7 @@ pub async fn plan_async(
     let views: Vec<Instance> =
         if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
     let view_refs: Vec<&Instance> = views.iter().collect();
-    let greedy = decode_async(network, config, &view_refs, env_options, Selection::Greedy, inspect, device).await?;
+    let greedy = Decoding::new(network, config, device).env(env_options).inspect(inspect).run_async(&view_refs).await?;
     let inspection = greedy.inspection;
     let mut candidates: Vec<(PlanSource, Rollout)> = greedy
         .rollouts
@@ -95,7 +95,8 @@ pub async fn plan_async(
         // In chunks, so that the attention tensors stay within a WebGPU buffer's limits.
         for (c, chunk) in repeated.chunks(SAMPLE_CHUNK).enumerate() {
             let selection = Selection::Sample(derive_seed(options.seed, c as u64));
-            let sampled = decode_async(network, config, chunk, env_options, selection, false, device).await?;
+            let sampled =
+                Decoding::new(network, config, device).env(env_options).selection(selection).run_async(chunk).await?;
             candidates.extend(sampled.rollouts.into_iter().enumerate().map(|(i, r)| {
                 let i = c * SAMPLE_CHUNK + i;
                 (PlanSource::Sample { k: i / options.samples, index: i % options.samples }, r)
