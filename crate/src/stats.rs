@@ -1,5 +1,5 @@
-//! Summary statistics: means with Student-t confidence intervals, and the t distribution
-//! itself (the training issue's paired t-test uses it too).
+//! Summary statistics: means with Student-t confidence intervals, the t distribution
+//! itself, and the one-sided paired t-test that decides the training baseline.
 
 use serde::Serialize;
 

@@ -111,8 +111,8 @@ fn calibrate(
     let mut sums: Option<(Tensor<1>, Tensor<1>)> = None;
     let mut rounds = 0usize;
     // The per-round sums hold the same statistics grouped by round; the plain mean keeps
-    // its own running sum, in the order the rounds ran, so that plain calibration stays
-    // bit for bit what it was before rounds were kept apart.
+    // its own running sum, in the order the rounds ran, so that plain calibration does not
+    // depend on how the rounds are grouped.
     let mut per_round: Vec<(Tensor<1>, Tensor<1>, usize)> = Vec::new();
     for batch in batches {
         let refs: Vec<&Instance> = batch.iter().collect();

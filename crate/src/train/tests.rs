@@ -385,10 +385,8 @@ fn channel_spread(policy: &PolicyNetwork) -> f64 {
 /// channels carry what the precedence masks depend on, a small network imitates the
 /// search for a few epochs. With the paper's parametrization the channel weights stay
 /// within a few thousandths of equal weights, because Adam moves a parameter by about
-/// the learning rate per step; with the logits scaled by 100 they leave them. (Measured
-/// with 16 epochs: spreads 0.002 and 0.086; the teacher's imitation loss on unseen
-/// batches was 104.07 with the learned weights and 104.14 with equal ones, see
-/// docs/TRAINING.md.)
+/// the learning rate per step; with the logits scaled by 100 they leave them
+/// (docs/TRAINING.md has the measurements).
 #[test]
 fn the_channel_weights_move_on_deep_chains_when_their_logits_are_scaled() {
     let text = |scale: f64| {

@@ -200,7 +200,8 @@ enum Picker<'a> {
     Teacher(&'a [Vec<Vec<(usize, usize)>>], &'a [usize], TeacherOrder),
 }
 
-// Eight arguments: the decoder value the codebase issue asks for would carry most of them.
+// The loop every decoding shares: `Decoding` and the teacher scoring call it with their
+// own pickers, and calibration with its per-round hook.
 #[allow(clippy::too_many_arguments)]
 async fn decode_with(
     network: &PolicyNetwork,
