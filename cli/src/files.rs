@@ -61,7 +61,7 @@ pub fn instance_files(dir: &Path) -> Result<Vec<PathBuf>> {
 
 /// Opens the device `--device` names.
 pub fn open_device(choice: DeviceChoice) -> Result<c2t::model::Device> {
-    choice.open().map_err(anyhow::Error::msg).with_context(|| format!("--device {}", choice.name()))
+    choice.open().with_context(|| format!("--device {}", choice.name()))
 }
 
 /// Loads a model file onto the device.

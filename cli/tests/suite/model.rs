@@ -288,7 +288,7 @@ fn bad_model_files_get_clear_errors() {
     let err = from_bytes(&forged, &device()).unwrap_err();
     assert!(matches!(err, StoreError::Weights(_)), "{err:?}");
     let bad = PolicyConfig::new().with_n_heads(7);
-    assert!(bad.init(&device()).unwrap_err().contains("multiple of n_heads"));
+    assert!(bad.init(&device()).unwrap_err().to_string().contains("multiple of n_heads"));
 }
 
 #[test]

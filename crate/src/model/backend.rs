@@ -27,7 +27,7 @@ impl DeviceChoice {
     }
 
     /// Opens the device, or says why it cannot be had.
-    pub fn open(self) -> Result<Device, String> {
+    pub fn open(self) -> Result<Device, DeviceError> {
         match self {
             DeviceChoice::Cpu => Ok(Device::flex()),
             DeviceChoice::Gpu => open_gpu(),
@@ -35,8 +35,21 @@ impl DeviceChoice {
     }
 }
 
+/// Why a device cannot be had.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DeviceError {
+    #[error("this c2t was built without a GPU backend: rebuild it with `--features wgpu`")]
+    NoGpuBackend,
+    #[error("no wgpu adapter could be opened ({0}); wgpu needs a Vulkan, Metal, DirectX 12 or OpenGL driver")]
+    NoAdapter(String),
+    #[error("the wgpu adapter computed 1 + 1 = {0}")]
+    Wrong(f32),
+    #[error("the wgpu adapter could not be read back: {0}")]
+    ReadBack(String),
+}
+
 #[cfg(feature = "wgpu")]
-fn open_gpu() -> Result<Device, String> {
+fn open_gpu() -> Result<Device, DeviceError> {
     let device = Device::wgpu(DeviceKind::DefaultDevice);
     // The device is opened lazily, and wgpu panics when it finds no adapter; a first tiny
     // computation, with the panic caught and its message kept, turns that into an error.
@@ -48,22 +61,20 @@ fn open_gpu() -> Result<Device, String> {
     std::panic::set_hook(previous);
     match probe {
         Ok(Ok(sum)) if sum == 2.0 => Ok(device),
-        Ok(Ok(sum)) => Err(format!("the wgpu adapter computed 1 + 1 = {sum}")),
-        Ok(Err(e)) => Err(format!("the wgpu adapter could not be read back: {e:?}")),
+        Ok(Ok(sum)) => Err(DeviceError::Wrong(sum)),
+        Ok(Err(e)) => Err(DeviceError::ReadBack(format!("{e:?}"))),
         Err(panic) => {
             let message = panic
                 .downcast_ref::<String>()
                 .cloned()
                 .or_else(|| panic.downcast_ref::<&str>().map(|s| s.to_string()))
                 .unwrap_or_else(|| "no message".into());
-            Err(format!(
-                "no wgpu adapter could be opened ({message}); wgpu needs a Vulkan, Metal, DirectX 12 or OpenGL driver"
-            ))
+            Err(DeviceError::NoAdapter(message))
         }
     }
 }
 
 #[cfg(not(feature = "wgpu"))]
-fn open_gpu() -> Result<Device, String> {
-    Err("this c2t was built without a GPU backend: rebuild it with `--features wgpu`".into())
+fn open_gpu() -> Result<Device, DeviceError> {
+    Err(DeviceError::NoGpuBackend)
 }

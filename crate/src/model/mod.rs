@@ -53,6 +53,19 @@ crate::names::named! {
     }
 }
 
+/// Why a network configuration cannot build a network.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum ConfigError {
+    #[error("d_model ({d_model}) must be a positive multiple of n_heads ({n_heads})")]
+    Heads { d_model: usize, n_heads: usize },
+    #[error("n_layers, d_ff and max_hops must be positive")]
+    ZeroSize,
+    #[error("tanh_clip ({0}) must be finite and positive")]
+    TanhClip(f64),
+    #[error("logit_scale ({0}) must be finite and positive")]
+    LogitScale(f64),
+}
+
 /// Configuration of [`PolicyNetwork`]; the defaults are the paper's.
 #[derive(Config, Debug, PartialEq)]
 pub struct PolicyConfig {
@@ -124,22 +137,19 @@ impl PolicyConfig {
     }
 
     /// Checks the configuration before it builds anything.
-    pub fn check(&self) -> Result<(), String> {
+    pub fn check(&self) -> Result<(), ConfigError> {
         if self.d_model == 0 || self.n_heads == 0 || self.d_model % self.n_heads != 0 {
-            return Err(format!(
-                "d_model ({}) must be a positive multiple of n_heads ({})",
-                self.d_model, self.n_heads
-            ));
+            return Err(ConfigError::Heads { d_model: self.d_model, n_heads: self.n_heads });
         }
         if self.n_layers == 0 || self.d_ff == 0 || self.max_hops == 0 {
-            return Err("n_layers, d_ff and max_hops must be positive".into());
+            return Err(ConfigError::ZeroSize);
         }
         if !(self.tanh_clip.is_finite() && self.tanh_clip > 0.0) {
-            return Err("tanh_clip must be finite and positive".into());
+            return Err(ConfigError::TanhClip(self.tanh_clip));
         }
         if let Some(scale) = self.logit_scale {
             if !(scale.is_finite() && scale > 0.0) {
-                return Err(format!("logit_scale ({scale}) must be finite and positive"));
+                return Err(ConfigError::LogitScale(scale));
             }
         }
         Ok(())
@@ -151,7 +161,7 @@ impl PolicyConfig {
     }
 
     /// Builds the network with freshly initialized weights.
-    pub fn init(&self, device: &Device) -> Result<PolicyNetwork, String> {
+    pub fn init(&self, device: &Device) -> Result<PolicyNetwork, ConfigError> {
         self.check()?;
         let layer = EncoderLayerConfig::new()
             .with_d_model(self.d_model)

@@ -42,7 +42,7 @@ pub enum StoreError {
     #[error("unknown model format {0:?}: expected \"{MODEL_FORMAT}\"")]
     UnknownFormat(String),
     #[error("the model's configuration is not valid: {0}")]
-    Config(String),
+    Config(#[from] super::ConfigError),
     #[error("the weights do not fit the configuration in the header: {0}")]
     Weights(String),
 }
@@ -74,14 +74,14 @@ pub fn read_header(bytes: &[u8]) -> Result<(ModelHeader, &[u8]), StoreError> {
     if header.format != MODEL_FORMAT {
         return Err(StoreError::UnknownFormat(header.format));
     }
-    header.config.check().map_err(StoreError::Config)?;
+    header.config.check()?;
     Ok((header, weights))
 }
 
 /// Builds the network a model file describes and loads its weights onto `device`.
 pub fn from_bytes(bytes: &[u8], device: &Device) -> Result<(ModelHeader, PolicyNetwork), StoreError> {
     let (header, weights) = read_header(bytes)?;
-    let network = header.config.init(device).map_err(StoreError::Config)?;
+    let network = header.config.init(device)?;
     let record = ModuleRecord::from_bytes(Bytes::from_bytes_vec(weights.to_vec()))
         .map_err(|e| StoreError::Weights(e.to_string()))?;
     let network = network.try_load_record(record).map_err(|e| StoreError::Weights(e.to_string()))?;

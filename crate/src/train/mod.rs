@@ -221,7 +221,7 @@ pub fn initial_state_from(
     device.seed(config.seed);
     let training = device.clone().autodiff();
     let policy = match model {
-        None => policy_config.init(&training).map_err(TrainError::Config)?,
+        None => policy_config.init(&training).map_err(|e| TrainError::Config(format!("[model]: {e}")))?,
         Some(bytes) => {
             let (mut header, mut network) = store::from_bytes(bytes, &training)?;
             // Per-round inference statistics belong to one calibration of one network:
