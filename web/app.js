@@ -9,7 +9,7 @@ import { animationWebm, picturePng, pictureSvg } from './picture.js';
 import { timeline, remainingAt, colour } from './timeline.js';
 import * as edit from './editor.js';
 import { renderLayers, renderNode, renderRound } from './attention.js';
-import { narration, pairText, whyText } from './explain.js';
+import { narration, pairText, roundStory, whyText } from './explain.js';
 import { LINK_LIMIT, deflated, inflated } from './links.js';
 import { PlanningWorker } from './planning.js';
 
@@ -22,7 +22,7 @@ const DEFAULT_SETUP = { preset: 'T50U3', structure: 'mixed', tasks: 50, uavs: 3,
 let work = { instance: null, plans: [], shown: -1, compare: -1 };
 const history = new edit.History();
 // What is on screen, not part of the work.
-const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null, phaOnMap: true };
+const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null, phaOnMap: true, stepThrough: false };
 let mapView;
 let models = [];
 let presets = [];
@@ -482,6 +482,8 @@ function play() {
   }
   if (screen.t >= rounds()) screen.t = 0;
   screen.playing = true;
+  // Stepping through, play runs one round and stops at the next.
+  const stop = screen.stepThrough ? Math.min(rounds(), Math.floor(screen.t + 1e-9) + 1) : rounds();
   let last = performance.now();
   // The clock is read here rather than taken from requestAnimationFrame's timestamp, which
   // may precede the moment play was pressed.
@@ -489,9 +491,9 @@ function play() {
     if (!screen.playing) return;
     const now = performance.now();
     const speed = Number($('speed').value);
-    screen.t = Math.min(rounds(), screen.t + ((now - last) / 1000) * speed);
+    screen.t = Math.min(stop, screen.t + ((now - last) / 1000) * speed);
     last = now;
-    if (screen.t >= rounds()) screen.playing = false;
+    if (screen.t >= stop) screen.playing = false;
     renderPlayback();
     if (screen.playing) requestAnimationFrame(frame);
   };
@@ -516,7 +518,17 @@ function mapState() {
     labels: screen.labels,
     highlights: renderNodeView(entry?.result.inspection),
     history: screen.preview ? null : historyAttention(entry),
+    story: screen.stepThrough && entry && !screen.preview ? storyAt(entry) : null,
   };
+}
+
+// The round about to be played, for the step-through drawing.
+function storyAt(entry) {
+  try {
+    return roundStory(entry, Math.floor(screen.t + 1e-9) + 1, statusesAt);
+  } catch {
+    return null;
+  }
 }
 
 // The PHA weights of the round about to be played, when the round view shows them and its
@@ -888,6 +900,10 @@ function wire() {
     } catch (error) {
       say(errorText(error), 'error');
     }
+  });
+  $('step-through').addEventListener('change', (event) => {
+    screen.stepThrough = event.target.checked;
+    renderPlayback();
   });
   $('save-png').addEventListener('click', () => savePicture('png'));
   $('save-svg').addEventListener('click', () => savePicture('svg'));

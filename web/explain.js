@@ -38,29 +38,40 @@ export function whyText(task, status, round) {
 // One sentence on the round about to be played (the one after the round shown): each UAV's
 // move, with the model's probability of it when the plan is a model's, and a task that
 // waits for prerequisites, preferring one whose prerequisite is taken in this round.
-export function narration(entry, round, statusesAt) {
+// What the round about to be played does: each UAV's move with the model's probability of
+// it (when the plan is a model's), and a task that waits for prerequisites, preferring one
+// whose prerequisite is taken in this round. `null` after the last round.
+export function roundStory(entry, round, statusesAt) {
   const { trace } = entry.result;
-  if (round > trace.rounds.length) {
-    const m = entry.result.report.metrics;
-    return `The plan is over after ${trace.rounds.length} rounds: ${m.tasks_done} of ${m.tasks} tasks done, ATCR ${m.atcr.toFixed(2)}%.`;
-  }
+  if (round > trace.rounds.length) return null;
   const step = trace.rounds[round - 1];
   const picks = entry.result.inspection?.rounds?.[round - 1]?.picks ?? [];
-  const p = (uav, node) => {
+  const moves = step.assignments.map(([uav, node]) => {
     const pick = picks.find((k) => k.uav === uav && k.node === node);
-    return pick ? ` (p ${pick.probabilities[uav][node].toFixed(2)})` : '';
-  };
-  const moves = step.assignments.map(([uav, node]) => `${node === 0 ? `UAV ${uav} heads home` : `UAV ${uav} takes task ${node}`}${p(uav, node)}`);
+    return { uav, node, p: pick ? pick.probabilities[uav][node] : null };
+  });
   const taking = new Set(step.assignments.map(([, node]) => node));
   const locked = statusesAt(entry, round)
     .map((status, k) => ({ task: k + 1, missing: status.state === 'held' ? status.reasons.find((r) => r.reason === 'locked')?.missing : null }))
     .filter((held) => held.missing);
-  const unlocking = locked.find((held) => held.missing.some((m) => taking.has(m))) ?? locked[0];
-  const waits = unlocking
-    ? `; task ${unlocking.task} waits for task${unlocking.missing.length > 1 ? 's' : ''} ${list(unlocking.missing)}`
-      + (locked.length > 1 ? `, one of ${locked.length} tasks waiting for prerequisites` : '')
+  const waits = locked.find((held) => held.missing.some((m) => taking.has(m))) ?? locked[0] ?? null;
+  return { round, moves, waits, waiting: locked.length };
+}
+
+// The round about to be played in one sentence.
+export function narration(entry, round, statusesAt) {
+  const story = roundStory(entry, round, statusesAt);
+  if (!story) {
+    const m = entry.result.report.metrics;
+    return `The plan is over after ${entry.result.trace.rounds.length} rounds: ${m.tasks_done} of ${m.tasks} tasks done, ATCR ${m.atcr.toFixed(2)}%.`;
+  }
+  const moves = story.moves.map(({ uav, node, p }) => `${node === 0 ? `UAV ${uav} heads home` : `UAV ${uav} takes task ${node}`}${p === null ? '' : ` (p ${p.toFixed(2)})`}`);
+  const { waits } = story;
+  const rest = waits
+    ? `; task ${waits.task} waits for task${waits.missing.length > 1 ? 's' : ''} ${list(waits.missing)}`
+      + (story.waiting > 1 ? `, one of ${story.waiting} tasks waiting for prerequisites` : '')
     : '';
-  return `Round ${round}: ${list(moves)}${waits}.`;
+  return `Round ${round}: ${list(moves)}${rest}.`;
 }
 
 // Why the decision heatmap shows what it shows for the pair (UAV u, node j) before a pick:

@@ -43,7 +43,7 @@ export class MapView {
   }
 
   // view: {instance, line, compare, t, selected, highlights: [{node, weight}], history: [UAV][node]
-  // PHA weights, link: {from, to}}
+  // PHA weights, story: the round's moves and a waiting task (see roundStory), link: {from, to}}
   draw(view) {
     const { context: c, size } = this;
     c.clearRect(0, 0, size, size);
@@ -145,6 +145,30 @@ export class MapView {
         c.fill();
         c.stroke();
       });
+    }
+
+    // Step-through: the round's moves as arrows from each UAV to its node, and the task that
+    // waits ringed, with dashed arrows from the prerequisites it waits for.
+    if (view.story && view.line) {
+      c.setLineDash([5, 4]);
+      c.lineWidth = 2;
+      for (const { uav, node } of view.story.moves) {
+        c.strokeStyle = colour(uav);
+        c.fillStyle = colour(uav);
+        arrow(c, this.toCanvas(positionAt(view.line, uav, t)), at(node));
+      }
+      if (view.story.waits) {
+        c.strokeStyle = '#111';
+        c.fillStyle = '#111';
+        for (const missing of view.story.waits.missing) arrow(c, at(missing), at(view.story.waits.task));
+        c.setLineDash([]);
+        const [x, y] = at(view.story.waits.task);
+        c.beginPath();
+        c.arc(x, y, TASK_RADIUS + 5, 0, 2 * Math.PI);
+        c.stroke();
+      }
+      c.setLineDash([]);
+      c.lineWidth = 1;
     }
 
     if (view.link) {

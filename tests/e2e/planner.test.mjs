@@ -548,6 +548,19 @@ test('the map at a round saves as an SVG and a PNG picture with its caption, and
   assert.deepEqual([...webm.subarray(0, 4)], [0x1a, 0x45, 0xdf, 0xa3], 'a WebM (EBML) file');
   assert.ok(webm.length > 10000, `the video has frames (${webm.length} bytes)`);
   assert.match(await page.textContent('#status'), /The animation is saved/);
+
+  // Stepping through: Play runs one round and stops, and the map draws the next round's
+  // moves as dashed arrows, one per UAV on the move (a path and its head each).
+  await page.check('#step-through');
+  await page.click('#start');
+  await page.click('#play');
+  await page.waitForFunction(() => document.getElementById('play').textContent === 'Play', null, { timeout: 20000 });
+  assert.equal(await page.textContent('#round-label'), `Round 1 of ${trace.rounds.length}`);
+  const [storyDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-svg')]);
+  const storyPath = join(scratch, 'story.svg');
+  await storyDownload.saveAs(storyPath);
+  const dashed = (readFileSync(storyPath, 'utf8').match(/<path [^>]*stroke-dasharray="5 4"/g) || []).length;
+  assert.ok(dashed >= trace.rounds[1].assignments.length, `${dashed} dashed arrows for round 2's ${trace.rounds[1].assignments.length} moves`);
   assert.deepEqual(page.errors, []);
 });
 
