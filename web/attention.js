@@ -35,11 +35,14 @@ function channelShares(layer) {
 // Per encoder layer: the MHA/CGA mix softmax(beta), the CGA channel weights softmax(alpha),
 // and each channel's share of the fused message.
 export function renderLayers(container, inspection) {
+  const prior = inspection.distance_prior
+    ? `<p class="note" id="distance-prior">Distance prior (beyond the paper): every (UAV, task) pair's logit gets −(${inspection.distance_prior[0].toFixed(2)} × the leg's length + ${inspection.distance_prior[1].toFixed(2)} × the share of the UAV's remaining range that the leg and the way home take), on top of what the attention computes.</p>`
+    : '';
   if (inspection.channels.length === 0) {
-    container.innerHTML = '<p class="note">This model has no Causal-Graph Attention branch (MHA only), so there are no channel weights or mix to show.</p>';
+    container.innerHTML = `${prior}<p class="note">This model has no Causal-Graph Attention branch (MHA only), so there are no channel weights or mix to show.</p>`;
     return;
   }
-  container.innerHTML = inspection.layers
+  container.innerHTML = prior + inspection.layers
     .map((layer, l) => `<figure class="layer" data-layer="${l}"><figcaption>Layer ${l + 1}</figcaption>`
       + `<div class="mix" title="softmax(beta): MHA ${layer.mix[0].toFixed(3)}, CGA ${layer.mix[1].toFixed(3)}">`
       + `<span style="width:${(100 * layer.mix[0]).toFixed(1)}%">MHA ${(100 * layer.mix[0]).toFixed(0)}%</span>`

@@ -248,6 +248,15 @@ fn the_inspection_covers_layers_rounds_and_picks() {
         }
         assert_eq!(view.history_attention.len(), instance.num_uavs());
     }
+    assert_eq!(inspection.distance_prior, None, "a network without the prior shows none");
+    // With the distance prior, the inspection shows its weights as they act on the logits.
+    let config = config.with_distance_prior(Some(true));
+    let network = init_seeded(&config, &device(), 0);
+    let decoded = Decoding::new(&network, &config, &device()).inspect(true).run(&[instance]).unwrap();
+    let prior = decoded.inspection.unwrap().distance_prior.expect("the prior's weights");
+    for (got, initial) in prior.iter().zip(c2t::model::decoder::DISTANCE_PRIOR_INITIAL) {
+        assert!((got - initial).abs() < 1e-4, "{prior:?}");
+    }
 }
 
 #[test]

@@ -6,7 +6,7 @@ use serde::Serialize;
 use crate::mdp::Env;
 use crate::model::decoder::EncodedNodes;
 use crate::model::encoder::LayerInspection;
-use crate::model::PolicyConfig;
+use crate::model::{PolicyConfig, PolicyNetwork};
 
 use super::{DecodeError, Reads};
 
@@ -20,6 +20,10 @@ pub struct Inspection {
     pub layers: Vec<LayerView>,
     /// One entry per round.
     pub rounds: Vec<RoundView>,
+    /// The decoder's distance prior as `[w_leg, w_range]`, if it has one: every pair's
+    /// logit gets `-(w_leg · leg + w_range · share of the remaining range)`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance_prior: Option<Vec<f32>>,
 }
 
 /// One encoder layer's inspection.
@@ -80,6 +84,7 @@ pub(super) fn round_view(
 
 pub(super) async fn inspection(
     config: &PolicyConfig,
+    network: &PolicyNetwork,
     encoded: &EncodedNodes,
     layers: &[LayerInspection],
     rounds: Vec<RoundView>,
@@ -99,6 +104,7 @@ pub(super) async fn inspection(
         let mix = layer.mix.clone().map(|m| reads.push(m));
         at.push((attention, norms, weights, mix));
     }
+    let prior = network.decoder.distance_prior().map(|prior| reads.push(prior.weights()));
     let values = reads.read().await?;
     let views = at
         .into_iter()
@@ -109,5 +115,5 @@ pub(super) async fn inspection(
             attention: values[attention].chunks(nodes * nodes).map(|head| rows(head, nodes, m1, m1)).collect(),
         })
         .collect();
-    Ok(Inspection { channels, layers: views, rounds })
+    Ok(Inspection { channels, layers: views, rounds, distance_prior: prior.map(|i| values[i].clone()) })
 }

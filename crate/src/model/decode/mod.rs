@@ -301,7 +301,7 @@ async fn decode_with(
         }
     }
     let inspection = if inspect {
-        Some(inspection(config, &encoded, &layers, rounds, instances[0].num_nodes()).await?)
+        Some(inspection(config, network, &encoded, &layers, rounds, instances[0].num_nodes()).await?)
     } else {
         None
     };
