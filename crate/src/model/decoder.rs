@@ -145,8 +145,9 @@ pub const DISTANCE_PRIOR_SCALE: f64 = 100.0;
 pub const DISTANCE_PRIOR_INITIAL: [f32; 2] = [8.0, 2.0];
 
 /// A learned bias on the compatibility logits from each UAV's distances (beyond the
-/// paper): `-(w_leg · d(u, j) + w_range · (d(u, j) + d(j, base)) / remaining(u))`, where
-/// `d(u, j)` is the leg from the UAV's position to node `j`. The network's attention must
+/// paper): each task's penalty `-(w_leg · d(u, j) + w_range · (d(u, j) + d(j, base)) /
+/// remaining(u))`, where `d(u, j)` is the leg from the UAV's position to task `j`, less the
+/// penalty of the UAV's least penalized feasible task; the base gets none. The network's attention must
 /// otherwise recover distances from coordinates embedded linearly, which it does poorly on
 /// layouts unlike its training data; with the bias, nearness is given and the network
 /// learns what to prefer beyond it. The two weights are stored divided by
@@ -168,12 +169,14 @@ impl DistancePrior {
         self.weights.val().mul_scalar(DISTANCE_PRIOR_SCALE)
     }
 
+    /// The penalty of every pair, before it is made relative (see [`DistancePrior::forward`]).
+    ///
     /// # Shapes
     /// - positions: `[batch, nodes, 2]`, the nodes' coordinates
     /// - to_base: `[batch, nodes]`, each node's distance to the base
     /// - uav_state: `[batch, uavs, 3]`, x, y and remaining range
-    /// - output: the bias `[batch, uavs, nodes]`
-    pub fn forward(&self, positions: Tensor<3>, to_base: Tensor<2>, uav_state: Tensor<3>) -> Tensor<3> {
+    /// - output: `[batch, uavs, nodes]`
+    pub fn penalty(&self, positions: Tensor<3>, to_base: Tensor<2>, uav_state: Tensor<3>) -> Tensor<3> {
         let [batch, nodes, _] = positions.dims();
         let [_, uavs, _] = uav_state.dims();
         let here = uav_state.clone().slice([0..batch, 0..uavs, 0..2]).reshape([batch, uavs, 1, 2]);
@@ -192,6 +195,39 @@ impl DistancePrior {
         let w_leg = weights.clone().slice([0..1]).reshape([1, 1, 1]);
         let w_range = weights.slice([1..2]).reshape([1, 1, 1]);
         leg.mul(w_leg).add(share.mul(w_range)).neg()
+    }
+
+    /// The bias: each task's penalty relative to the least penalized task the UAV may take,
+    /// so that the prior ranks the tasks by nearness and leaves the choice between the
+    /// nearest task and going home to the network; the base gets none.
+    ///
+    /// # Shapes
+    /// - positions, to_base, uav_state: as [`DistancePrior::penalty`] takes them
+    /// - feasible: `[batch, uavs, nodes]`, the feasibility mask
+    /// - output: the bias `[batch, uavs, nodes]`, zero at the base and at each UAV's least
+    ///   penalized feasible task
+    pub fn forward(
+        &self,
+        positions: Tensor<3>,
+        to_base: Tensor<2>,
+        uav_state: Tensor<3>,
+        feasible: Tensor<3, Bool>,
+    ) -> Tensor<3> {
+        let penalty = self.penalty(positions, to_base, uav_state);
+        let [batch, uavs, nodes] = penalty.dims();
+        let device = penalty.device();
+        let base = Tensor::<1, Bool>::from_data(
+            TensorData::new((0..nodes).map(|j| j == 0).collect::<Vec<_>>(), [nodes]),
+            &device,
+        )
+        .reshape([1, 1, nodes])
+        .repeat_dim(0, batch)
+        .repeat_dim(1, uavs);
+        let tasks = feasible.bool_and(base.clone().bool_not());
+        // The least penalty among the feasible tasks; a UAV with none gets zero.
+        let any = tasks.clone().any_dim(2);
+        let best = penalty.clone().mask_fill(tasks.bool_not(), MASKED).max_dim(2).mask_fill(any.bool_not(), 0.0);
+        penalty.sub(best).mask_fill(base, 0.0)
     }
 }
 
@@ -461,9 +497,12 @@ impl Decoder {
     /// One round of equations (9) to (14).
     pub fn forward(&self, encoded: &EncodedNodes, inputs: RoundInputs) -> RoundOutputs {
         let bias = match (&self.distance_prior, &encoded.distances) {
-            (Some(prior), Some((positions, to_base))) => {
-                Some(prior.forward(positions.clone(), to_base.clone(), inputs.uav_state.clone()))
-            }
+            (Some(prior), Some((positions, to_base))) => Some(prior.forward(
+                positions.clone(),
+                to_base.clone(),
+                inputs.uav_state.clone(),
+                inputs.feasible.clone(),
+            )),
             _ => None,
         };
         let uavs = self.uav_embedding.forward(inputs.uav_state);
@@ -492,8 +531,9 @@ impl Decoder {
 mod tests {
     use super::*;
 
-    /// The prior is `-(w_leg · leg + w_range · (leg + way home) / remaining)`, entry by
-    /// entry, with the weights it was given.
+    /// The penalty is `-(w_leg · leg + w_range · (leg + way home) / remaining)`, entry by
+    /// entry, with the weights it was given; the bias is each task's penalty less that of
+    /// the UAV's least penalized feasible task, and zero at the base.
     #[test]
     fn the_distance_prior_penalizes_the_leg_and_the_share_of_the_range() {
         let device = Device::flex();
@@ -504,12 +544,34 @@ mod tests {
         let to_base: Vec<f32> =
             positions.iter().map(|p| ((p[0] - 0.5f32).powi(2) + (p[1] - 0.5f32).powi(2)).sqrt()).collect();
         let state: Vec<f32> = uavs.iter().flatten().copied().collect();
-        let bias = prior.forward(
-            Tensor::from_data(TensorData::new(flat, [1, 3, 2]), &device),
-            Tensor::from_data(TensorData::new(to_base.clone(), [1, 3]), &device),
-            Tensor::from_data(TensorData::new(state, [1, 2, 3]), &device),
-        );
-        let bias = bias.into_data().try_to_vec::<f32>().unwrap();
+        let inputs = || {
+            (
+                Tensor::<3>::from_data(TensorData::new(flat.clone(), [1, 3, 2]), &device),
+                Tensor::<2>::from_data(TensorData::new(to_base.clone(), [1, 3]), &device),
+                Tensor::<3>::from_data(TensorData::new(state.clone(), [1, 2, 3]), &device),
+            )
+        };
+        let (p, b, s) = inputs();
+        let penalty = prior.penalty(p, b, s).into_data().try_to_vec::<f32>().unwrap();
+        // UAV 0 may take both tasks, UAV 1 only task 2.
+        let feasible = vec![true, true, true, true, false, true];
+        let (p, b, s) = inputs();
+        let mask = Tensor::<3, Bool>::from_data(TensorData::new(feasible.clone(), [1, 2, 3]), &device);
+        let bias = prior.forward(p, b, s, mask).into_data().try_to_vec::<f32>().unwrap();
+        for u in 0..2 {
+            let best = (1..3).filter(|&j| feasible[u * 3 + j]).map(|j| penalty[u * 3 + j]).fold(f32::MIN, f32::max);
+            assert_eq!(bias[u * 3], 0.0, "the base gets no bias");
+            for j in 1..3 {
+                let expected = penalty[u * 3 + j] - best;
+                assert!(
+                    (bias[u * 3 + j] - expected).abs() < 1e-5,
+                    "UAV {u}, task {j}: {} against {expected}",
+                    bias[u * 3 + j]
+                );
+            }
+        }
+        assert!(bias.iter().all(|&x| x <= 1e-6), "the least penalized feasible task gets zero, the others less");
+        let bias = penalty;
         for (u, uav) in uavs.iter().enumerate() {
             for (j, p) in positions.iter().enumerate() {
                 let leg = ((uav[0] - p[0]).powi(2) + (uav[1] - p[1]).powi(2)).sqrt();
