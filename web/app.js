@@ -22,7 +22,7 @@ const DEFAULT_SETUP = { preset: 'T50U3', structure: 'mixed', tasks: 50, uavs: 3,
 let work = { instance: null, plans: [], shown: -1, compare: -1 };
 const history = new edit.History();
 // What is on screen, not part of the work.
-const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null, phaOnMap: true, stepThrough: false };
+const screen = { t: 0, playing: false, selected: null, hover: null, labels: false, pick: 0, layer: -1, drag: null, preview: null, phaOnMap: true, stepThrough: false, cgaChannel: -1 };
 let mapView;
 let models = [];
 let presets = [];
@@ -519,7 +519,20 @@ function mapState() {
     highlights: renderNodeView(entry?.result.inspection),
     history: screen.preview ? null : historyAttention(entry),
     story: screen.stepThrough && entry && !screen.preview ? storyAt(entry) : null,
+    messages: screen.preview ? null : channelMessages(entry),
   };
+}
+
+// Each node's weighted message in the channel chosen for the map, in the layer shown
+// (weight × message norm, as the task view lists them), or null.
+function channelMessages(entry) {
+  const inspection = entry?.result.inspection;
+  if (!inspection || screen.cgaChannel < 0 || editing()) return null;
+  const layer = inspection.layers[layerIndex(inspection)];
+  const norms = layer?.message_norms?.[screen.cgaChannel];
+  if (!norms) return null;
+  const weight = layer.channel_weights[screen.cgaChannel];
+  return norms.map((n) => n * weight);
 }
 
 // The round about to be played, for the step-through drawing.
@@ -813,6 +826,10 @@ function renderAttention() {
   const select = $('layer');
   select.innerHTML = inspection.layers.map((_, l) => `<option value="${l}">${l + 1}</option>`).join('');
   select.value = String(layerIndex(inspection));
+  const channel = $('cga-on-map');
+  channel.innerHTML = '<option value="-1">none</option>' + inspection.channels.map((name, c) => `<option value="${c}">${name}</option>`).join('');
+  if (screen.cgaChannel >= inspection.channels.length) screen.cgaChannel = -1;
+  channel.value = String(screen.cgaChannel);
   renderLayers($('layers'), inspection);
 }
 
@@ -953,6 +970,10 @@ function wire() {
   });
   $('layer').addEventListener('change', () => {
     screen.layer = Number($('layer').value);
+    drawMap();
+  });
+  $('cga-on-map').addEventListener('change', () => {
+    screen.cgaChannel = Number($('cga-on-map').value);
     drawMap();
   });
 

@@ -43,7 +43,7 @@ export class MapView {
   }
 
   // view: {instance, line, compare, t, selected, highlights: [{node, weight}], history: [UAV][node]
-  // PHA weights, story: the round's moves and a waiting task (see roundStory), link: {from, to}}
+  // PHA weights, messages: [node] a CGA channel's weighted messages, story: the round's moves and a waiting task (see roundStory), link: {from, to}}
   draw(view) {
     const { context: c, size } = this;
     c.clearRect(0, 0, size, size);
@@ -77,6 +77,23 @@ export class MapView {
         c.stroke();
       }
       c.lineWidth = 1;
+    }
+
+    // A CGA channel on the map: each task's weighted message as a green disc behind it,
+    // its area in proportion to the largest.
+    if (view.messages) {
+      const max = Math.max(1e-9, ...view.messages.slice(1));
+      c.fillStyle = '#6a9c52';
+      instance.tasks.forEach((_, k) => {
+        const share = view.messages[k + 1] / max;
+        if (!(share > 0.01)) return;
+        const [x, y] = at(k + 1);
+        c.globalAlpha = 0.45;
+        c.beginPath();
+        c.arc(x, y, TASK_RADIUS + 12 * Math.sqrt(share), 0, 2 * Math.PI);
+        c.fill();
+      });
+      c.globalAlpha = 1;
     }
 
     // History attention: each UAV's PHA weights as rings in its colour around the nodes it

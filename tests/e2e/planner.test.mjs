@@ -149,6 +149,18 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   // The attention views follow the plan, computed in the background once it is shown.
   await page.waitForSelector('#layers figure.layer', { timeout: 60000 });
   assert.equal(await page.locator('#layers figure.layer').count(), 3);
+  // A CGA channel on the map: a disc behind each task with a message, so the map's SVG
+  // picture has more circles than tasks (no rings: the map is at round 0, no history yet
+  // beyond the base, so the PHA rings are at the base alone).
+  await page.selectOption('#cga-on-map', '1');
+  const [cgaDownload] = await Promise.all([page.waitForEvent('download'), page.click('#save-svg')]);
+  const cgaPath = join(scratch, 'cga.svg');
+  await cgaDownload.saveAs(cgaPath);
+  const discs = (readFileSync(cgaPath, 'utf8').match(/<circle [^>]*fill="#6a9c52"/g) || []).length;
+  assert.ok(discs > 10, `${discs} tasks with a pred-1 message drawn on the map`);
+  await page.selectOption('#cga-on-map', '-1');
+  // The shipped C2T-JA has the distance prior, and the panel says what it adds.
+  assert.match(await page.textContent('#distance-prior'), /^Distance prior \(beyond the paper\): every \(UAV, task\) pair's logit gets −\(\d+\.\d\d × the leg's length \+ \d+\.\d\d × /);
   // The narration gives the model's probability of each move.
   assert.match(await page.textContent('#narration'), /^Round 1: UAV \d+ takes task \d+ \(p \d\.\d\d\)/);
 

@@ -20,7 +20,7 @@ wasm_bindgen_test_configure!(run_in_browser);
 const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 /// The index's C2T-JA; its decoder normalizes with frozen statistics
 /// (`frozen_decoder_statistics`).
-const C2T_JA: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-c2t-ja/model.c2t");
+const C2T_JA: &[u8] = include_bytes!("../../models/cpu-prior-c2t-ja/model.c2t");
 const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-am-joint/model.c2t");
 /// The index's ablations; their decoders normalize with batch statistics.
 const NO_CGA: &[u8] = include_bytes!("../../models/cpu-imitation-no-cga/model.c2t");
@@ -42,16 +42,18 @@ fn the_shipped_weights_load_from_bytes() {
     c2t_web::start();
     let device = Device::flex();
     let models = [
-        (C2T_JA, true, true, Some(true)),
-        (AM_JOINT, false, false, Some(true)),
-        (NO_CGA, false, true, None),
-        (NO_PHA, true, false, None),
-        (NO_CE, true, true, None),
+        (C2T_JA, true, true, Some(true), Some(true)),
+        (AM_JOINT, false, false, Some(true), None),
+        (NO_CGA, false, true, None, None),
+        (NO_PHA, true, false, None, None),
+        (NO_CE, true, true, None, None),
     ];
-    for (bytes, cga, pha, frozen) in models {
-        let (header, _network) = from_bytes(bytes, &device).unwrap();
+    for (bytes, cga, pha, frozen, prior) in models {
+        let (header, network) = from_bytes(bytes, &device).unwrap();
         assert_eq!((header.config.use_cga, header.config.use_pha), (cga, pha));
         assert_eq!(header.config.frozen_decoder_statistics, frozen);
+        assert_eq!(header.config.distance_prior, prior);
+        assert_eq!(network.decoder.distance_prior().is_some(), prior == Some(true));
     }
 }
 
