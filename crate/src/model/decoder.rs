@@ -44,7 +44,7 @@ impl ProspectiveHistoryAttention {
 
     /// # Shapes
     /// - nodes, keys: `[batch, nodes, d_model]`
-    /// - feasible: `[batch, uavs, nodes]`, the feasibility mask `M_t`
+    /// - tasks: `[batch, uavs, nodes]`, the feasibility mask `M_t` without the base
     /// - history: `[batch, uavs, nodes]`, true on the nodes of each UAV's history (the base
     ///   always)
     /// - output: the context `[batch, uavs, d_model]` and the weights `[batch, uavs, nodes]`
@@ -52,10 +52,10 @@ impl ProspectiveHistoryAttention {
         &self,
         nodes: Tensor<3>,
         keys: Tensor<3>,
-        feasible: Tensor<3, Bool>,
+        tasks: Tensor<3, Bool>,
         history: Tensor<3, Bool>,
     ) -> (Tensor<3>, Tensor<3>) {
-        let pooled = masked_max_pool(nodes.clone(), feasible);
+        let pooled = masked_max_pool(nodes.clone(), tasks);
         let query = self.query.forward(pooled);
         let scores = query.matmul(keys.swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
         let weights = softmax(scores.mask_fill(history.bool_not(), MASKED), 2);
@@ -63,8 +63,8 @@ impl ProspectiveHistoryAttention {
     }
 }
 
-/// For each UAV, the feature-wise maximum of the embeddings of its feasible tasks (node 0,
-/// the base, excluded), or zeros when it has none.
+/// For each UAV, the feature-wise maximum of the embeddings of its feasible tasks (the
+/// mask excludes the base), or zeros when it has none.
 ///
 /// The maximum's position is found on a detached copy and the embeddings are then
 /// gathered there, so that the gradient is the max-pool's own while autodiff keeps only a
@@ -75,18 +75,12 @@ impl ProspectiveHistoryAttention {
 ///
 /// # Shapes
 /// - nodes: `[batch, nodes, d_model]`
-/// - feasible: `[batch, uavs, nodes]`
+/// - tasks: `[batch, uavs, nodes]`, feasible tasks (false at the base)
 /// - output: `[batch, uavs, d_model]`
-fn masked_max_pool(nodes: Tensor<3>, feasible: Tensor<3, Bool>) -> Tensor<3> {
+fn masked_max_pool(nodes: Tensor<3>, tasks: Tensor<3, Bool>) -> Tensor<3> {
     let [batch, n, d] = nodes.dims();
-    let [_, uavs, _] = feasible.dims();
+    let [_, uavs, _] = tasks.dims();
     let device = nodes.device();
-    let not_base =
-        Tensor::<1, Bool>::from_data(TensorData::new((0..n).map(|j| j != 0).collect::<Vec<_>>(), [n]), &device)
-            .reshape([1, 1, n])
-            .repeat_dim(0, batch)
-            .repeat_dim(1, uavs);
-    let tasks = feasible.bool_and(not_base);
     // Adding MASKED puts every infeasible node far below every feasible one, whose value
     // is left unchanged (it gets exactly zero added).
     let penalty = Tensor::<3>::zeros([batch, uavs, n], &device).mask_fill(tasks.clone().bool_not(), MASKED);
@@ -203,7 +197,8 @@ impl DistancePrior {
     ///
     /// # Shapes
     /// - positions, to_base, uav_state: as [`DistancePrior::penalty`] takes them
-    /// - feasible: `[batch, uavs, nodes]`, the feasibility mask
+    /// - tasks: `[batch, uavs, nodes]`, the feasibility mask without the base
+    /// - base: `[batch, uavs, nodes]`, true at the base
     /// - output: the bias `[batch, uavs, nodes]`, zero at the base and at each UAV's least
     ///   penalized feasible task
     pub fn forward(
@@ -211,19 +206,10 @@ impl DistancePrior {
         positions: Tensor<3>,
         to_base: Tensor<2>,
         uav_state: Tensor<3>,
-        feasible: Tensor<3, Bool>,
+        tasks: Tensor<3, Bool>,
+        base: Tensor<3, Bool>,
     ) -> Tensor<3> {
         let penalty = self.penalty(positions, to_base, uav_state);
-        let [batch, uavs, nodes] = penalty.dims();
-        let device = penalty.device();
-        let base = Tensor::<1, Bool>::from_data(
-            TensorData::new((0..nodes).map(|j| j == 0).collect::<Vec<_>>(), [nodes]),
-            &device,
-        )
-        .reshape([1, 1, nodes])
-        .repeat_dim(0, batch)
-        .repeat_dim(1, uavs);
-        let tasks = feasible.bool_and(base.clone().bool_not());
         // The least penalty among the feasible tasks; a UAV with none gets zero.
         let any = tasks.clone().any_dim(2);
         let best = penalty.clone().mask_fill(tasks.bool_not(), MASKED).max_dim(2).mask_fill(any.bool_not(), 0.0);
@@ -354,6 +340,9 @@ pub struct EncodedNodes {
     /// The nodes' coordinates `[batch, nodes, 2]` and distances to the base `[batch,
     /// nodes]`, for the [`DistancePrior`].
     distances: Option<(Tensor<3>, Tensor<2>)>,
+    /// True at the base, `[1, 1, nodes]`: made once per encoding, so that no round
+    /// uploads it.
+    base: Tensor<3, Bool>,
 }
 
 impl EncodedNodes {
@@ -373,6 +362,7 @@ impl EncodedNodes {
                 .reshape([batch * times, nodes]),
             cross: self.cross.repeat_each(times),
             pha_keys: self.pha_keys.clone().map(repeat),
+            base: self.base.clone(),
             distances: self.distances.clone().map(|(positions, to_base)| {
                 (
                     positions.reshape([batch, 1, nodes * 2]).repeat_dim(1, times).reshape([batch * times, nodes, 2]),
@@ -485,10 +475,17 @@ impl Decoder {
             let to_base = positions.clone().sub(base).powi_scalar(2).sum_dim(2).reshape([batch, n]).sqrt();
             (positions.detach(), to_base.detach())
         });
+        let n = nodes.dims()[1];
+        let base = Tensor::<1, Bool>::from_data(
+            TensorData::new((0..n).map(|j| j == 0).collect::<Vec<_>>(), [n]),
+            &nodes.device(),
+        )
+        .reshape([1, 1, n]);
         EncodedNodes {
             cross: self.cross_attention.keys_values(nodes.clone()),
             pha_keys: self.pha.as_ref().map(|pha| pha.keys(nodes.clone())),
             distances,
+            base,
             nodes,
             padding,
         }
@@ -496,20 +493,19 @@ impl Decoder {
 
     /// One round of equations (9) to (14).
     pub fn forward(&self, encoded: &EncodedNodes, inputs: RoundInputs) -> RoundOutputs {
+        let [batch, uavs, _] = inputs.feasible.dims();
+        let base = encoded.base.clone().repeat_dim(0, batch).repeat_dim(1, uavs);
+        let tasks = inputs.feasible.clone().bool_and(base.clone().bool_not());
         let bias = match (&self.distance_prior, &encoded.distances) {
-            (Some(prior), Some((positions, to_base))) => Some(prior.forward(
-                positions.clone(),
-                to_base.clone(),
-                inputs.uav_state.clone(),
-                inputs.feasible.clone(),
-            )),
+            (Some(prior), Some((positions, to_base))) => {
+                Some(prior.forward(positions.clone(), to_base.clone(), inputs.uav_state.clone(), tasks.clone(), base))
+            }
             _ => None,
         };
         let uavs = self.uav_embedding.forward(inputs.uav_state);
         let (uavs, history_attention) = match (&self.pha, &encoded.pha_keys) {
             (Some(pha), Some(keys)) => {
-                let (context, weights) =
-                    pha.forward(encoded.nodes.clone(), keys.clone(), inputs.feasible, inputs.history);
+                let (context, weights) = pha.forward(encoded.nodes.clone(), keys.clone(), tasks, inputs.history);
                 (uavs.add(context), Some(weights))
             }
             _ => (uavs, None),
@@ -556,8 +552,11 @@ mod tests {
         // UAV 0 may take both tasks, UAV 1 only task 2.
         let feasible = vec![true, true, true, true, false, true];
         let (p, b, s) = inputs();
-        let mask = Tensor::<3, Bool>::from_data(TensorData::new(feasible.clone(), [1, 2, 3]), &device);
-        let bias = prior.forward(p, b, s, mask).into_data().try_to_vec::<f32>().unwrap();
+        let tasks: Vec<bool> = feasible.iter().enumerate().map(|(k, &f)| f && k % 3 != 0).collect();
+        let tasks = Tensor::<3, Bool>::from_data(TensorData::new(tasks, [1, 2, 3]), &device);
+        let base: Vec<bool> = (0..6).map(|k| k % 3 == 0).collect();
+        let base = Tensor::<3, Bool>::from_data(TensorData::new(base, [1, 2, 3]), &device);
+        let bias = prior.forward(p, b, s, tasks, base).into_data().try_to_vec::<f32>().unwrap();
         for u in 0..2 {
             let best = (1..3).filter(|&j| feasible[u * 3 + j]).map(|j| penalty[u * 3 + j]).fold(f32::MIN, f32::max);
             assert_eq!(bias[u * 3], 0.0, "the base gets no bias");
@@ -596,7 +595,8 @@ mod tests {
             feasible[(uavs - 1) * n + j] = j == 0;
         }
         let nodes = Tensor::<3>::from_data(TensorData::new(values.clone(), [batch, n, d]), &device);
-        let mask = Tensor::<3, Bool>::from_data(TensorData::new(feasible.clone(), [batch, uavs, n]), &device);
+        let tasks: Vec<bool> = feasible.iter().enumerate().map(|(k, &f)| f && k % n != 0).collect();
+        let mask = Tensor::<3, Bool>::from_data(TensorData::new(tasks, [batch, uavs, n]), &device);
         let pooled: Vec<f32> = masked_max_pool(nodes, mask).into_data().try_to_vec::<f32>().unwrap();
         for b in 0..batch {
             for u in 0..uavs {
