@@ -550,7 +550,7 @@ mod tests {
         let (p, b, s) = inputs();
         let penalty = prior.penalty(p, b, s).into_data().try_to_vec::<f32>().unwrap();
         // UAV 0 may take both tasks, UAV 1 only task 2.
-        let feasible = vec![true, true, true, true, false, true];
+        let feasible = [true, true, true, true, false, true];
         let (p, b, s) = inputs();
         let tasks: Vec<bool> = feasible.iter().enumerate().map(|(k, &f)| f && k % 3 != 0).collect();
         let tasks = Tensor::<3, Bool>::from_data(TensorData::new(tasks, [1, 2, 3]), &device);
