@@ -236,18 +236,13 @@ function showProgress(p) {
   const bar = $('progress');
   const text = $('progress-text');
   bar.hidden = false;
-  if (p.phase === 'code') {
+  if (p.phase === 'code' || p.phase === 'download') {
     if (p.total > 0) {
       bar.max = p.total;
       bar.value = p.loaded;
     } else bar.removeAttribute('value');
-    text.textContent = `Loading the network's code (once): ${(p.loaded / 1e6).toFixed(1)}${p.total ? ` of ${(p.total / 1e6).toFixed(1)}` : ''} MB`;
-  } else if (p.phase === 'download') {
-    if (p.total > 0) {
-      bar.max = p.total;
-      bar.value = p.loaded;
-    } else bar.removeAttribute('value');
-    text.textContent = `Loading the model: ${(p.loaded / 1e6).toFixed(1)}${p.total ? ` of ${(p.total / 1e6).toFixed(1)}` : ''} MB`;
+    const what = p.phase === 'code' ? "the network's code (once)" : 'the model';
+    text.textContent = `Loading ${what}: ${(p.loaded / 1e6).toFixed(1)}${p.total ? ` of ${(p.total / 1e6).toFixed(1)}` : ''} MB`;
   } else if (p.phase === 'load') {
     bar.removeAttribute('value');
     text.textContent = `Setting the model up on ${p.webgpu ? 'WebGPU' : 'the CPU'}…`;

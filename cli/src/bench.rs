@@ -114,10 +114,7 @@ fn solver_of(method: &Method, device: DeviceChoice) -> Result<Solver> {
 /// rather than ending the run.
 fn measure(family: &Family, instances: &[Instance], method: &Method, solver: &Solver, seed: u64) -> Result<BenchRow> {
     let label = &method.label;
-    let env = match method.radius {
-        None => EnvOptions::full_information(),
-        Some(r) => EnvOptions::with_perception_radius(r)?,
-    };
+    let env = EnvOptions::with_optional_radius(method.radius)?;
     let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
     let mut failed = None;
     for (i, instance) in instances.iter().enumerate() {

@@ -52,10 +52,7 @@ pub struct SolverArgs {
 impl SolverArgs {
     /// The environment the solver plans in: full information, or the perception radius.
     pub fn env_options(&self) -> Result<EnvOptions> {
-        Ok(match self.perception_radius {
-            None => EnvOptions::full_information(),
-            Some(r) => EnvOptions::with_perception_radius(r)?,
-        })
+        Ok(EnvOptions::with_optional_radius(self.perception_radius)?)
     }
 
     /// The model `--solver model` plans with: `--model`, or the shipped one.

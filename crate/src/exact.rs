@@ -141,7 +141,7 @@ mod mip {
     use highs::{Col, HighsModelStatus, RowProblem, Sense};
     use serde::Serialize;
 
-    use super::{max_route_tasks, MipStatus};
+    use super::{max_route_tasks, MipStatus, MipSummary};
     use crate::instance::{Instance, BASE};
     use crate::plan::Plan;
     use crate::validate::validate;
@@ -162,25 +162,12 @@ mod mip {
         }
     }
 
-    /// The outcome: the best plan found, its objective, the best bound, and the gap.
+    /// The outcome: the best plan found, and what the solver says about it.
     #[derive(Debug, Clone, PartialEq, Serialize)]
     pub struct MipResult {
         pub plan: Plan,
-        pub status: MipStatus,
-        pub objective: f64,
-        pub bound: f64,
-        /// Relative gap `(bound - objective) / bound`, 0 when optimal.
-        pub gap: f64,
-        pub rounds: usize,
-        pub variables: usize,
-    }
-
-    impl MipResult {
-        /// Everything but the plan.
-        pub fn summary(&self) -> super::MipSummary {
-            let Self { plan: _, status, objective, bound, gap, rounds, variables } = *self;
-            super::MipSummary { status, objective, bound, gap, rounds, variables }
-        }
+        #[serde(flatten)]
+        pub summary: MipSummary,
     }
 
     /// Why the MIP could not be solved.
@@ -350,15 +337,9 @@ mod mip {
             if let Some(start) = warm.filter(|p| validate(instance, p).is_valid()) {
                 // HiGHS found nothing better than the start before its limit.
                 let objective = validate(instance, start).metrics.reward;
-                return Ok(MipResult {
-                    plan: start.clone(),
-                    status,
-                    objective,
-                    bound: instance.total_reward(),
-                    gap: 1.0,
-                    rounds,
-                    variables,
-                });
+                let summary =
+                    MipSummary { status, objective, bound: instance.total_reward(), gap: 1.0, rounds, variables };
+                return Ok(MipResult { plan: start.clone(), summary });
             }
             return Err(MipError::Invalid(report.violations[0].to_string()));
         }
@@ -367,7 +348,7 @@ mod mip {
             solved.double_info_value(c"mip_dual_bound").unwrap_or(instance.total_reward()).min(instance.total_reward());
         let bound = if status == MipStatus::Optimal { objective } else { bound.max(objective) };
         let gap = if bound > 0.0 { (bound - objective) / bound } else { 0.0 };
-        Ok(MipResult { plan, status, objective, bound, gap, rounds, variables })
+        Ok(MipResult { plan, summary: MipSummary { status, objective, bound, gap, rounds, variables } })
     }
 }
 
@@ -416,18 +397,18 @@ mod tests {
             let instance = tiny(k);
             let exact = solve_mip(&instance, &MipOptions::default(), None).unwrap();
             let best = validate(&instance, &exhaustive(&instance)).metrics.reward;
-            assert_eq!(exact.status, MipStatus::Optimal, "instance {k}");
+            assert_eq!(exact.summary.status, MipStatus::Optimal, "instance {k}");
             assert!(validate(&instance, &exact.plan).is_valid());
             assert!(
-                (exact.objective - best).abs() < 1e-9,
+                (exact.summary.objective - best).abs() < 1e-9,
                 "instance {k}: MIP {} vs exhaustive {best}",
-                exact.objective
+                exact.summary.objective
             );
-            assert!(exact.gap.abs() < 1e-9);
+            assert!(exact.summary.gap.abs() < 1e-9);
             // A warm start changes nothing about the optimum.
             let greedy = rollout(&instance, EnvOptions::default(), &mut GreedyPolicy).unwrap();
             let warm = solve_mip(&instance, &MipOptions::default(), Some(&greedy.plan)).unwrap();
-            assert!((warm.objective - best).abs() < 1e-9);
+            assert!((warm.summary.objective - best).abs() < 1e-9);
         }
     }
 
@@ -453,11 +434,11 @@ mod tests {
             solve_mip(&instance, &MipOptions { time_limit: Some(0.5), ..Default::default() }, Some(&greedy.plan))
                 .unwrap();
         assert!(started.elapsed().as_secs_f64() < 60.0, "a 0.5 s limit took {:?}", started.elapsed());
-        assert_eq!(result.status, MipStatus::TimeLimit);
+        assert_eq!(result.summary.status, MipStatus::TimeLimit);
         let report = validate(&instance, &result.plan);
         assert!(report.is_valid(), "{:?}", report.violations);
-        assert!(result.objective >= greedy.reward - 1e-9);
-        assert!((result.objective - report.metrics.reward).abs() < 1e-9);
-        assert!(result.bound >= result.objective - 1e-9 && result.gap >= 0.0);
+        assert!(result.summary.objective >= greedy.reward - 1e-9);
+        assert!((result.summary.objective - report.metrics.reward).abs() < 1e-9);
+        assert!(result.summary.bound >= result.summary.objective - 1e-9 && result.summary.gap >= 0.0);
     }
 }

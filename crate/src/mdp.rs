@@ -54,6 +54,12 @@ impl EnvOptions {
             Err(MdpError::BadPerceptionRadius(radius))
         }
     }
+
+    /// Full information without a radius, partial observability with one (checked as
+    /// [`EnvOptions::with_perception_radius`] checks it).
+    pub fn with_optional_radius(radius: Option<f64>) -> Result<Self, MdpError> {
+        radius.map_or(Ok(Self::full_information()), Self::with_perception_radius)
+    }
 }
 
 /// One UAV's part of the state.

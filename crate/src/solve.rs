@@ -181,8 +181,7 @@ pub fn solve_reporting(
         Solver::Exact(mip, warm) => {
             let start = start_plan(instance, options, warm.as_ref())?;
             let result = crate::exact::solve_mip(instance, mip, Some(&start))?;
-            let summary = result.summary();
-            (result.plan, Some(summary))
+            (result.plan, Some(result.summary))
         }
         Solver::Greedy => return Ok(Solved { rollout: rollout(instance, options, &mut GreedyPolicy)?, mip: None }),
         Solver::Random(seed) => {

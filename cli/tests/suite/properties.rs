@@ -455,8 +455,8 @@ proptest! {
         #[cfg(feature = "exact")]
         {
             let mip = c2t::exact::solve_mip(&instance, &c2t::exact::MipOptions::default(), None).unwrap();
-            prop_assert_eq!(mip.status, c2t::exact::MipStatus::Optimal);
-            prop_assert!((mip.objective - best).abs() < 1e-9, "MIP {} against {best}", mip.objective);
+            prop_assert_eq!(mip.summary.status, c2t::exact::MipStatus::Optimal);
+            prop_assert!((mip.summary.objective - best).abs() < 1e-9, "MIP {} against {best}", mip.summary.objective);
         }
     }
 
