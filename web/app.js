@@ -294,9 +294,17 @@ async function plan() {
     const samples = sample ? Number($('samples').value) : 0;
     if (sample && !(Number.isInteger(samples) && samples >= 1)) return say('N must be a whole number of at least 1.', 'error');
     const symmetries = $('symmetries').checked;
+    let beam;
+    if ($('decoding').value === 'beam') {
+      const width = Number($('beam-width').value);
+      const expansion = Number($('beam-expansion').value);
+      const whole = (x) => Number.isInteger(x) && x >= 1 && x <= 16;
+      if (!whole(width) || !whole(expansion)) return say('The beam\'s width and expansion must be whole numbers from 1 to 16.', 'error');
+      beam = `${width}x${expansion}`;
+    }
     // The plan first, without its inspection, which is asked for once the plan is shown.
-    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, inspect: false } };
-    label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
+    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, beam, inspect: false } };
+    label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${beam ? `, beam ${beam.replace('x', ' × ')}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
   } else if (choice.kind === 'search') {
     const seconds = Number($('time-limit').value);
     if (!(seconds > 0)) return say('The time limit must be a positive number of seconds.', 'error');
@@ -701,7 +709,9 @@ function renderRoundView() {
   if (shownViews.round && key.every((k, i) => k === shownViews.round[i])) return;
   shownViews.round = key;
   if (entry.result.source && entry.result.source.kind !== 'greedy') {
-    const from = entry.result.source.kind === 'symmetry' ? `symmetry ${entry.result.source.k} of the square` : `sample ${entry.result.source.index + 1}${entry.result.source.k ? ` of symmetry ${entry.result.source.k}` : ''}`;
+    const source = entry.result.source;
+    const of = source.k ? ` of symmetry ${source.k}` : '';
+    const from = { symmetry: `symmetry ${source.k} of the square`, sample: `sample ${source.index + 1}${of}`, beam: `the beam search${of}` }[source.kind];
     container.innerHTML = `<p class="note">The kept plan came from ${from}; the attention shown is that of the plain greedy decoding, whose rounds differ from this plan's, so no per-round decision is shown.</p>`;
     return;
   }
@@ -1016,6 +1026,7 @@ function renderSolverOptions() {
   $('model-options').hidden = choice.kind !== 'model';
   $('search-options').hidden = choice.kind !== 'search';
   $('samples-label').hidden = $('decoding').value !== 'sample';
+  $('beam-label').hidden = $('decoding').value !== 'beam';
 }
 
 // Opens what a link carries: the work itself (`#w=...`, from Share), or a generated setup

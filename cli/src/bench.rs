@@ -31,7 +31,8 @@ pub struct BenchArgs {
     #[arg(long = "family", required_unless_present = "suite", value_parser = Family::parse)]
     families: Vec<Family>,
     /// A method: [LABEL=]greedy | random | search | exact | model:FILE; a model may take
-    /// ,samples=N, ,symmetries, ,radius=R (partial observability), and ,then-search=SECONDS
+    /// ,samples=N, ,beam=WIDTHxEXPANSION (beam search with greedy rollouts), ,symmetries,
+    /// ,radius=R (partial observability), and ,then-search=SECONDS
     /// (the search warm-started from the model's plan) or ,budget=SECONDS (the same search,
     /// until model and search together have taken that long); the search and the exact solver
     /// ,time=SECONDS, the search ,iterations=N (with time alone, time is its stop; with
@@ -102,9 +103,9 @@ fn solver_of(method: &Method, device: DeviceChoice) -> Result<Solver> {
             Solver::Search(SearchOptions { iterations: *iterations, ..Default::default() }, None)
         }
         MethodKind::Exact => Solver::exact(method.time_limit, None)?,
-        MethodKind::Model { file, samples, symmetries } => Solver::Model(
+        MethodKind::Model { file, samples, symmetries, beam } => Solver::Model(
             Box::new(load_model(Path::new(file), device)?),
-            InferenceOptions { samples: *samples, symmetries: *symmetries, seed: 0 },
+            InferenceOptions { samples: *samples, symmetries: *symmetries, seed: 0, beam: *beam },
         ),
     })
 }

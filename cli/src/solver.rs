@@ -5,7 +5,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 use c2t::model::backend::DeviceChoice;
-use c2t::model::decode::InferenceOptions;
+use c2t::model::decode::{Beam, InferenceOptions};
 use c2t::search::{SearchOptions, SearchProgress};
 use c2t::{EnvOptions, LoadedModel, Plan, Solver, SolverName};
 
@@ -29,6 +29,10 @@ pub struct SolverArgs {
     /// With `--solver model`: decode all 8 symmetries of the square and keep the best plan.
     #[arg(long)]
     pub symmetries: bool,
+    /// With `--solver model`: also plan by beam search with greedy rollouts, WIDTHxEXPANSION
+    /// (4x4, say), and keep the best plan.
+    #[arg(long)]
+    pub beam: Option<Beam>,
     /// With `--solver search` or `exact`: stop after this many seconds, keeping the best
     /// plan so far. Given alone, it is the search's only stop; given with `--iterations`,
     /// the search stops at whichever limit it reaches first.
@@ -69,8 +73,10 @@ impl SolverArgs {
     /// The solver the flags name; `seed` feeds the randomized ones.
     pub fn build(&self, seed: u64, model: Option<&LoadedModel>) -> Result<Solver> {
         let name = self.solver;
-        if name != SolverName::Model && (self.model.is_some() || self.samples > 0 || self.symmetries) {
-            bail!("--model, --samples and --symmetries go with --solver model");
+        if name != SolverName::Model
+            && (self.model.is_some() || self.samples > 0 || self.symmetries || self.beam.is_some())
+        {
+            bail!("--model, --samples, --beam and --symmetries go with --solver model");
         }
         if name != SolverName::Search && self.iterations.is_some() {
             bail!("--iterations goes with --solver search");
@@ -104,7 +110,8 @@ impl SolverArgs {
                 let Some(model) = model else {
                     bail!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)")
                 };
-                let options = InferenceOptions { samples: self.samples, symmetries: self.symmetries, seed };
+                let options =
+                    InferenceOptions { samples: self.samples, symmetries: self.symmetries, seed, beam: self.beam };
                 Solver::Model(Box::new(model.clone()), options)
             }
         })

@@ -162,8 +162,10 @@ impl Suite {
             .find(|m| m.variant == variant)
         {
             Some(m) => {
-                let mut method =
-                    Method::new(label, MethodKind::Model { file: m.file.clone(), samples: 0, symmetries: false });
+                let mut method = Method::new(
+                    label,
+                    MethodKind::Model { file: m.file.clone(), samples: 0, symmetries: false, beam: None },
+                );
                 change(&mut method);
                 SuiteMethod::Ready(method)
             }
@@ -256,18 +258,19 @@ pub enum MethodKind {
     Search { iterations: usize },
     /// The exact solver, within the method's time limit.
     Exact,
-    /// A model file, greedy, plus `samples` sampled episodes per view and the 8 symmetries
-    /// of the square if asked.
-    Model { file: String, samples: usize, symmetries: bool },
+    /// A model file, greedy, plus `samples` sampled episodes per view, a beam search per
+    /// view and the 8 symmetries of the square if asked.
+    Model { file: String, samples: usize, symmetries: bool, beam: Option<crate::model::decode::Beam> },
 }
 
 /// One method of a benchmark: what runs, under which limits, with its label in the tables.
 ///
 /// As text (`c2t bench --solver`), a method is `[LABEL=]KIND[,OPTION...]`: the kind is
 /// `greedy`, `random`, `search`, `exact` or `model:FILE`; a model takes `samples=N`,
-/// `symmetries`, `radius=R` (partial observability), and `then-search=SECONDS` (the search
-/// warm-started from the model's plan) or `budget=SECONDS` (the same search, until model
-/// and search together have taken that long); the search and the exact solver take
+/// `beam=WIDTHxEXPANSION` (beam search), `symmetries`, `radius=R` (partial observability),
+/// and `then-search=SECONDS` (the search warm-started from the model's plan) or
+/// `budget=SECONDS` (the same search, until model and search together have taken that
+/// long); the search and the exact solver take
 /// `time=SECONDS`, the search `iterations=N`. Without a label, the text is the label.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Method {
@@ -317,7 +320,7 @@ impl std::str::FromStr for Method {
         let head = parts.next().unwrap_or_default();
         let mut kind = match head.split_once(':') {
             Some(("model", file)) if !file.is_empty() => {
-                MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false }
+                MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false, beam: None }
             }
             _ => match crate::SolverName::parse(head).map_err(|e| fail(e.to_string()))? {
                 crate::SolverName::Greedy => MethodKind::Greedy,
@@ -350,14 +353,19 @@ impl std::str::FromStr for Method {
                     *samples = n.parse().map_err(|_| fail("samples must be a number".into()))?
                 }
                 (None, MethodKind::Model { symmetries, .. }) if option == "symmetries" => *symmetries = true,
+                (Some(("beam", b)), MethodKind::Model { beam, .. }) => {
+                    *beam = Some(b.parse().map_err(|e: crate::model::decode::BeamError| fail(e.to_string()))?)
+                }
                 (Some(("time", t)), MethodKind::Search { .. } | MethodKind::Exact) => {
                     method.time_limit = Some(seconds("time", t)?)
                 }
                 (Some(("iterations", n)), MethodKind::Search { .. }) => {
                     iterations = Some(n.parse().map_err(|_| fail("iterations must be a number".into()))?)
                 }
-                (Some(("samples", _)) | None, _) if option.starts_with("samples") || option == "symmetries" => {
-                    return Err(fail("samples and symmetries go with model:FILE".into()))
+                (Some(("samples" | "beam", _)) | None, _)
+                    if option.starts_with("samples") || option.starts_with("beam") || option == "symmetries" =>
+                {
+                    return Err(fail("samples, beam and symmetries go with model:FILE".into()))
                 }
                 _ => return Err(fail(format!("unknown option {option:?} for {head}"))),
             }
@@ -382,8 +390,11 @@ impl std::fmt::Display for Method {
             MethodKind::Random => f.write_str("random")?,
             MethodKind::Search { iterations } => write!(f, "search,iterations={iterations}")?,
             MethodKind::Exact => f.write_str("exact")?,
-            MethodKind::Model { file, samples, symmetries } => {
+            MethodKind::Model { file, samples, symmetries, beam } => {
                 write!(f, "model:{file},samples={samples}")?;
+                if let Some(beam) = beam {
+                    write!(f, ",beam={beam}")?;
+                }
                 if *symmetries {
                     f.write_str(",symmetries")?;
                 }
@@ -519,6 +530,8 @@ mod tests {
             "s=search,time=2,iterations=1000",
             "e=exact,time=3",
             "m=model:models/a.c2t,samples=16,symmetries",
+            "m=model:a.c2t,beam=4x2",
+            "m=model:a.c2t,samples=2,beam=1x3,symmetries",
             "m=model:a.c2t,radius=0.3",
             "m=model:a.c2t,then-search=0.1",
             "m=model:a.c2t,budget=0.02",
@@ -549,7 +562,10 @@ mod tests {
     fn bad_methods_say_what_is_wrong() {
         for (text, says) in [
             ("oracle", "unknown solver \"oracle\""),
-            ("greedy,samples=3", "samples and symmetries go with model:FILE"),
+            ("greedy,samples=3", "samples, beam and symmetries go with model:FILE"),
+            ("search,beam=2x2", "samples, beam and symmetries go with model:FILE"),
+            ("model:a.c2t,beam=4", "write WIDTHxEXPANSION"),
+            ("model:a.c2t,beam=0x4", "write WIDTHxEXPANSION"),
             ("search,then-search=1", "unknown option \"then-search=1\""),
             ("model:a.c2t,then-search=1,budget=1", "unknown option \"budget=1\""),
             ("search,time=-1", "time must be a positive number"),

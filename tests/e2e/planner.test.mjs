@@ -220,8 +220,24 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   const atcr = (text) => Number(text.match(/ATCR ([0-9.]+)%/)[1]);
   assert.ok(atcr(best) >= report.metrics.atcr, `best of N: ${best}`);
   assert.match(best, /^C2T-JA, best of 4, ×8 symmetries: /);
-  await page.selectOption('#decoding', 'greedy');
   await page.uncheck('#symmetries');
+
+  // Beam search with greedy rollouts: the page's plan is the CLI's, and no worse than greedy.
+  await page.selectOption('#decoding', 'beam');
+  await page.fill('#beam-width', '2');
+  await page.fill('#beam-expansion', '3');
+  const beamed = await planWith(page, 'model:c2t-ja');
+  const beamPlan = join(scratch, 'T50U3-8-beam.json');
+  cli(['solve', instance, '--solver', 'model', '--model', model, '--beam', '2x3', '--out', beamPlan]);
+  const beamReport = JSON.parse(cli(['validate', instance, beamPlan, '--json']));
+  assert.match(beamed, /^C2T-JA, beam 2 × 3: /);
+  assert.ok(beamed.includes(`ATCR ${beamReport.metrics.atcr.toFixed(2)}%, ${beamReport.metrics.tasks_done} of 50 tasks`), `page: ${beamed}; CLI: ${JSON.stringify(beamReport.metrics)}`);
+  assert.ok(beamReport.metrics.atcr >= report.metrics.atcr, `beam ${beamReport.metrics.atcr} below greedy ${report.metrics.atcr}`);
+  await page.fill('#beam-width', '0');
+  await page.click('#plan');
+  await page.waitForFunction(() => /width and expansion must be whole numbers/.test(document.getElementById('status').textContent));
+  await page.fill('#beam-width', '2');
+  await page.selectOption('#decoding', 'greedy');
 
   // A greedy plan, compared with the model's first plan.
   await planWith(page, 'greedy');

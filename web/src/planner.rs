@@ -5,7 +5,7 @@ use std::cell::RefCell;
 use std::rc::Rc;
 
 use burn::prelude::Device;
-use c2t::model::decode::{plan_async, InferenceOptions};
+use c2t::model::decode::{plan_async, Beam, InferenceOptions};
 use c2t::model::store::from_bytes;
 use c2t::{EnvOptions, LoadedModel};
 use serde::Deserialize;
@@ -64,7 +64,8 @@ impl Planner {
         to_js(&self.model.header)
     }
 
-    /// Plans an instance: `options = {samples, symmetries, inspect}`. Resolves to `{plan,
+    /// Plans an instance: `options = {samples, symmetries, beam, inspect}`, `beam` as
+    /// `"WIDTHxEXPANSION"` (beam search with greedy rollouts). Resolves to `{plan,
     /// trace, report, source, inspection}`, where `source` says which decoding gave the
     /// kept plan and `inspection` (when asked for) is that of the plain greedy decoding.
     pub fn plan(&self, instance: JsValue, options: JsValue) -> Result<js_sys::Promise, JsError> {
@@ -73,6 +74,7 @@ impl Planner {
         struct PlanRequest {
             samples: usize,
             symmetries: bool,
+            beam: Option<String>,
             inspect: bool,
         }
         let instance = instance_from_js(instance)?;
@@ -81,9 +83,12 @@ impl Planner {
         } else {
             from_js(options, "plan options")?
         };
+        let beam =
+            request.beam.as_deref().map(str::parse::<Beam>).transpose().map_err(|e| JsError::new(&e.to_string()))?;
         let model = Rc::clone(&self.model);
         Ok(wasm_bindgen_futures::future_to_promise(async move {
-            let inference = InferenceOptions { samples: request.samples, symmetries: request.symmetries, seed: 0 };
+            let inference =
+                InferenceOptions { samples: request.samples, symmetries: request.symmetries, seed: 0, beam };
             let planned_model = plan_async(
                 &model.network,
                 &model.header.config,

@@ -6,8 +6,8 @@ use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use c2t::model::decode::{
-    decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, Decoding, InferenceOptions, Selection,
-    TeacherOrder,
+    beam_search, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, Beam, Decoding, InferenceOptions,
+    Selection, TeacherOrder,
 };
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
@@ -214,13 +214,48 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
     assert!(distinct(sampled.iter().map(|d| &d.rollouts[0].plan).collect()) > 1, "4 samples gave one plan");
     let greedy =
         plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
-    let options = InferenceOptions { samples: 4, symmetries: true, seed: 0 };
+    let options = InferenceOptions { samples: 4, symmetries: true, seed: 0, beam: None };
     let best = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
     assert!(validate(instance, &best.plan).is_valid());
     assert!(best.reward >= greedy.reward);
     // The samples are seeded: planning again with the same seed gives the same plan.
     let again = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
     assert_eq!(again.plan, best.plan, "best-of-N is not reproducible for one seed");
+}
+
+#[test]
+fn a_beam_of_one_is_greedy_decoding_and_wider_beams_never_do_worse() {
+    let (config, network) = small(Variant::C2tJa);
+    let one = Beam { width: 1, expansion: 1 };
+    let mut improved = false;
+    for radius in [None, Some(0.3)] {
+        let env = EnvOptions::with_optional_radius(radius).unwrap();
+        for instance in &instances(3, 16, 3) {
+            let greedy =
+                Decoding::new(&network, &config, &device()).env(env).run(&[instance]).unwrap().rollouts.remove(0);
+            let narrow = beam_search(&network, &config, instance, env, one, &device()).unwrap();
+            assert_eq!(narrow.plan, greedy.plan, "{radius:?}: a beam of one is not greedy decoding");
+            for beam in [Beam { width: 2, expansion: 2 }, Beam { width: 3, expansion: 4 }] {
+                let wide = beam_search(&network, &config, instance, env, beam, &device()).unwrap();
+                assert!(validate(instance, &wide.plan).is_valid(), "{radius:?} {beam}: an invalid plan");
+                assert!(wide.reward >= greedy.reward, "{radius:?} {beam}: worse than greedy decoding");
+                improved |= wide.reward > greedy.reward;
+                let again = beam_search(&network, &config, instance, env, beam, &device()).unwrap();
+                assert_eq!(again.plan, wide.plan, "{radius:?} {beam}: not deterministic");
+            }
+        }
+    }
+    assert!(improved, "no beam found a better plan than greedy decoding on any instance");
+    let options = InferenceOptions { beam: Some(Beam { width: 2, expansion: 3 }), ..Default::default() };
+    let instance = &instances(1, 16, 3)[0];
+    let planned = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
+    let searched =
+        beam_search(&network, &config, instance, EnvOptions::default(), Beam { width: 2, expansion: 3 }, &device())
+            .unwrap();
+    assert!(planned.reward >= searched.reward);
+    let empty =
+        beam_search(&network, &config, instance, EnvOptions::default(), Beam { width: 0, expansion: 3 }, &device());
+    assert!(empty.unwrap_err().to_string().contains("at least 1"));
 }
 
 #[test]

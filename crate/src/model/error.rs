@@ -18,4 +18,8 @@ pub enum DecodeError {
          statistics (freeze them with [model] frozen_decoder_statistics = true)"
     )]
     RoundsDependent,
+    #[error("episodes decoded together must all be after the same number of rounds")]
+    MixedRounds,
+    #[error("a beam search needs a width and an expansion of at least 1 each")]
+    EmptyBeam,
 }

@@ -23,10 +23,12 @@
 //! - `teacher`: scoring a teacher's plan for imitation, round by round or side by side;
 //! - `inspect`: what the inspection shows ([`Inspection`]);
 //! - `read`: one read-back per round;
-//! - `plan`: planning one instance with best-of-N and the symmetries ([`plan_async`]).
+//! - `plan`: planning one instance with best-of-N and the symmetries ([`plan_async`]);
+//! - `beam`: policy-guided beam search with greedy rollouts ([`beam_search_async`]).
 //!
 //! The error type is [`super::error::DecodeError`], shared with [`super::tensor_env`].
 
+mod beam;
 mod device;
 mod inspect;
 mod plan;
@@ -34,6 +36,7 @@ mod read;
 mod teacher;
 
 pub use super::error::DecodeError;
+pub use beam::*;
 pub use device::*;
 pub use inspect::*;
 pub use plan::*;
@@ -44,6 +47,8 @@ use burn::prelude::*;
 use burn::tensor::activation::{log_softmax, softmax};
 
 use super::attention::MASKED;
+use super::decoder::EncodedNodes;
+use super::encoder::LayerInspection;
 use super::features::{node_inputs, round_data};
 use super::{PolicyConfig, PolicyNetwork};
 use crate::instance::Instance;
@@ -200,8 +205,8 @@ enum Picker<'a> {
     Teacher(&'a [Vec<Vec<(usize, usize)>>], &'a [usize], TeacherOrder),
 }
 
-// The loop every decoding shares: `Decoding` and the teacher scoring call it with their
-// own pickers, and calibration with its per-round hook.
+// Decodes fresh episodes of a batch with `decode_from`: `Decoding` and the teacher scoring
+// call it with their own pickers, and calibration with its per-round hook.
 #[allow(clippy::too_many_arguments)]
 async fn decode_with(
     network: &PolicyNetwork,
@@ -213,29 +218,56 @@ async fn decode_with(
     device: &Device,
     after_round: &mut dyn FnMut(),
 ) -> Result<Decoded, DecodeError> {
+    batch_shape(instances)?;
+    let envs = instances.iter().map(|i| Env::new(i, env_options)).collect();
+    decode_from(network, config, envs, None, picker, inspect, device, after_round).await
+}
+
+// The loop every decoding shares. The episodes may be part-way through, but all after the
+// same number of rounds (the round is one input of the batch); `encoded`, when given, is
+// the encoding of their instances under what the episodes know now.
+#[allow(clippy::too_many_arguments)]
+async fn decode_from(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    mut envs: Vec<Env<'_>>,
+    encoded: Option<(EncodedNodes, Vec<LayerInspection>)>,
+    picker: Picker<'_>,
+    inspect: bool,
+    device: &Device,
+    after_round: &mut dyn FnMut(),
+) -> Result<Decoded, DecodeError> {
+    let instances: Vec<&Instance> = envs.iter().map(|e| e.instance()).collect();
+    let instances = instances.as_slice();
     let (batch, nodes, uavs) = batch_shape(instances)?;
-    let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, env_options)).collect();
-    let partial = env_options.perception_radius.is_some();
+    let start = envs[0].state().round;
+    if envs.iter().any(|e| e.state().round != start) {
+        return Err(DecodeError::MixedRounds);
+    }
+    let partial = envs[0].options().perception_radius.is_some();
     let hops = config.channel_hops();
 
     let encode = |envs: &[Env<'_>]| {
         let visible: Option<Vec<Vec<bool>>> = partial.then(|| envs.iter().map(|e| e.state().known.clone()).collect());
         network.encode(&node_inputs(instances, visible.as_deref(), hops, nodes, device))
     };
-    let (mut encoded, mut layers) = encode(&envs);
+    let (mut encoded, mut layers) = match encoded {
+        Some(encoded) => encoded,
+        None => encode(&envs),
+    };
     let mut known_count: usize = envs.iter().map(known_tasks).sum();
     let mut log_probs = Tensor::<1>::zeros([batch], device);
     let mut rounds = Vec::new();
     // Every round completes a task or sends a UAV home, so no episode outlasts this.
     let limit = instances.iter().map(|i| i.num_tasks()).max().unwrap_or(0) + 2;
-    let mut round = 0;
+    let mut round = start;
     // The generator of `Selection::Sample`, created at its first draw and carried
     // from round to round.
     let mut noise = None;
 
     while !envs.iter().all(Env::is_done) {
         round += 1;
-        if round > limit {
+        if round - start > limit {
             return Err(MdpError::Runaway(limit).into());
         }
         // Under partial observability the policy sees only known tasks: encode again

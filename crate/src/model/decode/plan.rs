@@ -12,7 +12,7 @@ use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::policy::Rollout;
 use crate::validate::validate;
 
-use super::{block_on, DecodeError, Decoding, Inspection, Selection};
+use super::{beam_search_async, block_on, Beam, DecodeError, Decoding, Inspection, Selection};
 
 /// Inference-time options beyond plain greedy decoding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
@@ -24,6 +24,8 @@ pub struct InferenceOptions {
     /// Seed of the samples' noise: the same seed gives the same samples, and so the same
     /// plan.
     pub seed: u64,
+    /// Also plan each view by beam search ([`super::beam_search_async`]) and keep the best.
+    pub beam: Option<Beam>,
 }
 
 /// Sampled episodes decoded together at most. The largest tensor of a decode, the encoder's
@@ -41,6 +43,8 @@ pub enum PlanSource {
     Symmetry { k: usize },
     /// Sample `index` of symmetry `k` (`k = 0`: the instance as given).
     Sample { k: usize, index: usize },
+    /// The beam search of symmetry `k` (`k = 0`: the instance as given).
+    Beam { k: usize },
 }
 
 /// What [`plan_async`] returns: the best plan, where it came from, and on request the
@@ -66,8 +70,8 @@ pub fn plan(
     block_on(plan_async(network, config, instance, env_options, options, false, device)).map(|p| p.rollout)
 }
 
-/// Plans one instance with the network: greedy decoding, plus sampling and symmetries if
-/// asked, keeping the best plan that passes the validator on the original instance (ties
+/// Plans one instance with the network: greedy decoding, plus sampling, beam search and
+/// symmetries if asked, keeping the best plan that passes the validator on the original instance (ties
 /// go to the plain greedy plan).
 pub async fn plan_async(
     network: &PolicyNetwork,
@@ -101,6 +105,12 @@ pub async fn plan_async(
                 let i = c * SAMPLE_CHUNK + i;
                 (PlanSource::Sample { k: i / options.samples, index: i % options.samples }, r)
             }));
+        }
+    }
+    if let Some(beam) = options.beam {
+        for (k, view) in views.iter().enumerate() {
+            let rollout = beam_search_async(network, config, view, env_options, beam, device).await?;
+            candidates.push((PlanSource::Beam { k }, rollout));
         }
     }
     let mut best: Option<(PlanSource, Rollout)> = None;
