@@ -260,7 +260,7 @@ pub enum MethodKind {
     Exact,
     /// A model file, greedy, plus `samples` sampled episodes per view, a beam search per
     /// view and the 8 symmetries of the square if asked.
-    Model { file: String, samples: usize, symmetries: bool, beam: Option<crate::model::decode::Beam> },
+    Model { file: String, samples: usize, symmetries: bool, beam: Option<crate::beam::Beam> },
 }
 
 /// One method of a benchmark: what runs, under which limits, with its label in the tables.
@@ -354,7 +354,7 @@ impl std::str::FromStr for Method {
                 }
                 (None, MethodKind::Model { symmetries, .. }) if option == "symmetries" => *symmetries = true,
                 (Some(("beam", b)), MethodKind::Model { beam, .. }) => {
-                    *beam = Some(b.parse().map_err(|e: crate::model::decode::BeamError| fail(e.to_string()))?)
+                    *beam = Some(b.parse().map_err(|e: crate::beam::BeamError| fail(e.to_string()))?)
                 }
                 (Some(("time", t)), MethodKind::Search { .. } | MethodKind::Exact) => {
                     method.time_limit = Some(seconds("time", t)?)

@@ -14,6 +14,7 @@
 
 #[macro_use]
 pub mod names;
+pub mod beam;
 pub mod bench;
 pub mod causal;
 pub mod exact;

@@ -16,6 +16,7 @@ use burn::prelude::*;
 use super::plan::SAMPLE_CHUNK;
 use super::read::Reads;
 use super::{decode_from, DecodeError, Decoded, Picker, Selection};
+pub use crate::beam::{Beam, BeamError};
 use crate::instance::{Instance, BASE};
 use crate::mdp::{Env, EnvOptions};
 use crate::model::decoder::EncodedNodes;
@@ -23,49 +24,6 @@ use crate::model::encoder::LayerInspection;
 use crate::model::features::{node_inputs, round_data};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::policy::Rollout;
-
-/// The size of a beam search.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub struct Beam {
-    /// Episodes kept from one round to the next (`β`).
-    pub width: usize,
-    /// Children of each kept episode, each finished by a greedy rollout (`γ`).
-    pub expansion: usize,
-}
-
-/// Why a beam's text does not parse.
-#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
-#[error("beam {0:?}: write WIDTHxEXPANSION, two whole numbers of at least 1, as in 4x4")]
-pub struct BeamError(pub String);
-
-/// As text a beam is `WIDTHxEXPANSION`, `4x4` say.
-impl std::str::FromStr for Beam {
-    type Err = BeamError;
-
-    fn from_str(text: &str) -> Result<Self, BeamError> {
-        let fail = || BeamError(text.to_string());
-        let (width, expansion) = text.split_once('x').ok_or_else(fail)?;
-        let width: usize = width.parse().map_err(|_| fail())?;
-        let expansion: usize = expansion.parse().map_err(|_| fail())?;
-        if width == 0 || expansion == 0 {
-            return Err(fail());
-        }
-        Ok(Beam { width, expansion })
-    }
-}
-
-impl std::fmt::Display for Beam {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "{}x{}", self.width, self.expansion)
-    }
-}
-
-impl Beam {
-    /// Episodes decoded together at most in one round of the search.
-    fn children(&self) -> usize {
-        self.width * self.expansion
-    }
-}
 
 /// Plans one instance by beam search, blocking until done (see [`beam_search_async`]).
 pub fn beam_search(
@@ -99,7 +57,7 @@ pub async fn beam_search_async(
     let mut best: Option<Rollout> = None;
     while !kept.is_empty() {
         let children = expand(network, &kept, beam.expansion, &encoding, device).await?;
-        let finished = simulate(network, config, children, &encoding, beam.children(), device).await?;
+        let finished = simulate(network, config, children, &encoding, beam.width * beam.expansion, device).await?;
         for (_, rollout) in &finished {
             if best.as_ref().is_none_or(|b| rollout.reward > b.reward) {
                 best = Some(rollout.clone());
