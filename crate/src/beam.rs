@@ -37,3 +37,17 @@ impl std::fmt::Display for Beam {
         write!(f, "{}x{}", self.width, self.expansion)
     }
 }
+
+/// In files a beam is its text, `"4x4"`.
+impl serde::Serialize for Beam {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.collect_str(self)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Beam {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = String::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
+    }
+}

@@ -5,6 +5,7 @@ use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
+use crate::beam::Beam;
 use crate::model::decode::{TeacherOrder, TeacherScoring};
 use crate::model::{PolicyConfig, Variant};
 
@@ -47,6 +48,13 @@ pub struct TrainConfig {
     /// that the network learns the teacher's moves in states its own moves lead to, with its
     /// own moves as the history the decoder attends over (a DAgger-style relabelling).
     pub teacher_start: TeacherStart,
+    /// A beam (`"2x2"`, say) makes the imitation teacher the baseline network's own beam
+    /// search with greedy rollouts ([`crate::model::decode::beam_search`]) instead of the
+    /// search solver: the policy learns to pick in one greedy pass what its last accepted
+    /// version finds by searching (expert iteration with the policy's own search), and the
+    /// teacher improves whenever the t-test accepts the policy. The teacher's rounds are
+    /// its own picks in its own order. Default: none, the search solver teaches.
+    pub teacher_beam: Option<Beam>,
     /// How a teacher's round is scored in the imitation epochs: `trace`, its pairs in UAV
     /// order (the default, and what the shipped imitation models were trained with), or
     /// `policy`, in the order the network prefers, so that the loss is the probability of
@@ -153,6 +161,7 @@ impl Default for TrainConfig {
             imitation_epochs: 0,
             teacher_iterations: 200,
             teacher_start: TeacherStart::default(),
+            teacher_beam: None,
             teacher_order: TeacherOrder::default(),
             teacher_scoring: TeacherScoring::default(),
             baseline: BaselineKind::default(),
@@ -212,6 +221,13 @@ impl TrainConfig {
             return Err(TrainError::Config(
                 "teacher_scoring = \"side-by-side\" needs [model] frozen_decoder_statistics = true: with batch \
                  statistics each round is normalized by its own batch"
+                    .into(),
+            ));
+        }
+        if config.teacher_beam.is_some() && config.teacher_start != TeacherStart::Greedy {
+            return Err(TrainError::Config(
+                "teacher_start goes with the search teacher, not with teacher_beam (the beam search starts from \
+                 nothing)"
                     .into(),
             ));
         }

@@ -5,7 +5,7 @@ use burn::prelude::*;
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::decode::{
-    teacher_log_probs_after, teacher_log_probs_side_by_side, DecodeError, Decoding, TeacherScoring,
+    beam_search, teacher_log_probs_after, teacher_log_probs_side_by_side, DecodeError, Decoding, TeacherScoring,
 };
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::{derive_seed, Rng};
@@ -33,19 +33,32 @@ pub fn shared_advantages(rewards: &[f64], group: usize) -> Vec<f64> {
         .collect()
 }
 
+/// The networks and devices the imitation loss works with: the policy on the training
+/// device, and the baseline (the last accepted policy) on the inference device.
+pub(super) struct Networks<'a> {
+    pub(super) policy: &'a PolicyNetwork,
+    pub(super) baseline: &'a PolicyNetwork,
+    pub(super) config: &'a PolicyConfig,
+    pub(super) training: &'a Device,
+    pub(super) inference: &'a Device,
+}
+
 /// The imitation loss of a batch: the mean negative log-probability of the teacher's
 /// plans (the search from the greedy heuristic's or the policy's greedy plan, seeded per
-/// batch; under `policy-prefix` only the rounds after the policy's kept ones). Also returns
-/// the teacher's and the starting plans' completion rates.
+/// batch; under `policy-prefix` only the rounds after the policy's kept ones; or the
+/// baseline's beam search under `teacher_beam`). Also returns the teacher's and the
+/// starting plans' completion rates (the baseline's greedy plans under `teacher_beam`).
 pub(super) fn imitation_loss(
     config: &TrainConfig,
-    policy: &PolicyNetwork,
-    policy_config: &PolicyConfig,
+    networks: &Networks<'_>,
     instances: &[Instance],
     offset: usize,
     batch_seed: u64,
-    training: &Device,
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let Networks { policy, config: policy_config, training, .. } = *networks;
+    if let Some(beam) = config.teacher_beam {
+        return beam_imitation_loss(config, networks, instances, beam);
+    }
     let options = EnvOptions::default();
     let refs: Vec<&Instance> = instances.iter().collect();
     let starts: Vec<crate::policy::Rollout> = match config.teacher_start {
@@ -92,5 +105,34 @@ pub(super) fn imitation_loss(
         log_probs.neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
         completion_rates(instances, greedy_rewards.into_iter()),
+    ))
+}
+
+/// The imitation loss with the baseline's beam search as the teacher: its plans' rounds,
+/// each in the order the beam search picked its pairs, scored under the policy.
+fn beam_imitation_loss(
+    config: &TrainConfig,
+    networks: &Networks<'_>,
+    instances: &[Instance],
+    beam: crate::beam::Beam,
+) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let Networks { policy, baseline, config: policy_config, training, inference } = *networks;
+    let options = EnvOptions::default();
+    let refs: Vec<&Instance> = instances.iter().collect();
+    let greedy = Decoding::new(baseline, policy_config, inference).env(options).run(&refs)?.rollouts;
+    let mut traces = Vec::with_capacity(instances.len());
+    for instance in instances {
+        traces.push(beam_search(baseline, policy_config, instance, options, beam, inference)?.trace);
+    }
+    let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
+    let unscored = vec![0; instances.len()];
+    let log_probs = match config.teacher_scoring {
+        TeacherScoring::Rounds => teacher_log_probs_after,
+        TeacherScoring::SideBySide => teacher_log_probs_side_by_side,
+    }(policy, policy_config, &refs, &traces, &unscored, config.teacher_order, training)?;
+    Ok((
+        log_probs.neg().mean(),
+        completion_rates(instances, teacher_rewards.into_iter()),
+        completion_rates(instances, greedy.iter().map(|r| r.reward)),
     ))
 }

@@ -11,6 +11,7 @@ use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::derive_seed;
 use crate::symmetry::transformed;
 
+use super::loss::Networks;
 use super::{
     completion_rates, imitation_loss, reinforce_loss, shared_advantages, BaselineKind, EnvironmentKind, TrainConfig,
     TrainError,
@@ -111,7 +112,14 @@ impl BatchStep<'_> {
         batch_len: usize,
     ) -> Result<StepResult, TrainError> {
         let (loss, r, rb) = if self.imitation {
-            imitation_loss(self.config, policy, self.policy_config, instances, offset, self.batch_seed, self.training)?
+            let networks = Networks {
+                policy,
+                baseline: self.baseline,
+                config: self.policy_config,
+                training: self.training,
+                inference: self.inference,
+            };
+            imitation_loss(self.config, &networks, instances, offset, self.batch_seed)?
         } else {
             match self.config.baseline {
                 BaselineKind::GreedyRollout => self.greedy_rollout_loss(policy, instances, offset)?,

@@ -5,6 +5,7 @@ use burn::optim::GradientsParams;
 
 use super::*;
 use crate::generator::{generate, GeneratorConfig, Structure};
+use crate::mdp::EnvOptions;
 use crate::model::decode::{Selection, TeacherOrder, TeacherScoring};
 use crate::symmetry::transformed;
 
@@ -25,6 +26,21 @@ fn initial(config: &TrainConfig, device: &Device) -> TrainState {
     state.policy.visit(&mut Touch);
     state.baseline.visit(&mut Touch);
     state
+}
+
+/// The imitation loss of `instances` (batch seed 9), the baseline on `device` and the
+/// policy on its autodiff wrapper.
+fn imitation(
+    config: &TrainConfig,
+    policy: &PolicyNetwork,
+    baseline: &PolicyNetwork,
+    policy_config: &PolicyConfig,
+    instances: &[Instance],
+    device: &Device,
+) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let training = device.clone().autodiff();
+    let networks = Networks { policy, baseline, config: policy_config, training: &training, inference: device };
+    imitation_loss(config, &networks, instances, 0, 9)
 }
 
 const CONFIG: &str = r#"
@@ -357,9 +373,8 @@ fn imitation_scored_side_by_side_is_imitation_scored_by_rounds() {
     let state = initial(&rounds, &device);
     let policy_config = rounds.policy_config().unwrap();
     let instances = training_batch(&rounds, 1, 0).unwrap();
-    let autodiff = device.clone().autodiff();
     let loss = |config: &TrainConfig| -> f32 {
-        imitation_loss(config, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap().0.into_scalar()
+        imitation(config, &state.policy, &state.baseline, &policy_config, &instances, &device).unwrap().0.into_scalar()
     };
     let (a, b) = (loss(&rounds), loss(&side));
     assert!((a - b).abs() <= 1e-5 * a.abs().max(1.0), "{a} against {b}");
@@ -450,7 +465,7 @@ fn a_teacher_started_from_the_policy_never_trails_the_policy() {
         let decoded = Decoding::new(&policy, &policy_config, &autodiff).run(&refs).unwrap();
         let own = completion_rates(&instances, decoded.rollouts.iter().map(|r| r.reward));
         let (loss, teacher, start) =
-            imitation_loss(&config, &policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+            imitation(&config, &policy, &state.baseline, &policy_config, &instances, &device).unwrap();
         assert_eq!(start, own, "{name}");
         assert!(teacher.iter().zip(&start).all(|(t, s)| t >= s), "{name}: {teacher:?} against {start:?}");
         let loss: f32 = loss.into_scalar();
@@ -459,6 +474,40 @@ fn a_teacher_started_from_the_policy_never_trails_the_policy() {
     let bad =
         TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"oracle\"")).unwrap_err().to_string();
     assert!(bad.contains("unknown variant `oracle`"), "{bad}");
+}
+
+/// With `teacher_beam` the teacher is the baseline's beam search: its plans are those of
+/// `beam_search`, never below the baseline's greedy plans, and their loss is finite; a
+/// beam does not go with a teacher started from the policy, and a bad beam is named.
+#[test]
+fn a_beam_teacher_is_the_baselines_beam_search() {
+    let config = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_beam = \"2x3\"")).unwrap();
+    let beam = crate::beam::Beam { width: 2, expansion: 3 };
+    assert_eq!(config.teacher_beam, Some(beam));
+    let device = Device::flex();
+    let state = initial(&config, &device);
+    let policy_config = config.policy_config().unwrap();
+    let instances = training_batch(&config, 1, 0).unwrap();
+    let (loss, teacher, greedy) =
+        imitation(&config, &state.policy, &state.baseline, &policy_config, &instances, &device).unwrap();
+    let searched: Vec<f64> = instances
+        .iter()
+        .map(|i| {
+            crate::model::decode::beam_search(&state.baseline, &policy_config, i, EnvOptions::default(), beam, &device)
+                .unwrap()
+                .reward
+        })
+        .collect();
+    assert_eq!(teacher, completion_rates(&instances, searched.into_iter()));
+    assert!(teacher.iter().zip(&greedy).all(|(t, g)| t >= g), "{teacher:?} against {greedy:?}");
+    let loss: f32 = loss.into_scalar();
+    assert!(loss.is_finite() && loss > 0.0, "loss {loss}");
+    let both = CONFIG.replace("workers = 2", "teacher_beam = \"2x3\"\nteacher_start = \"policy\"");
+    let err = TrainConfig::from_toml(&both).unwrap_err().to_string();
+    assert!(err.contains("teacher_start goes with the search teacher"), "{err}");
+    let err =
+        TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_beam = \"wide\"")).unwrap_err().to_string();
+    assert!(err.contains("write WIDTHxEXPANSION"), "{err}");
 }
 
 /// The two teacher orders score the same teacher plans (the same search, seeded the
@@ -473,11 +522,10 @@ fn imitation_scores_the_teacher_in_the_configured_order() {
     let state = initial(&trace, &device);
     let policy_config = trace.policy_config().unwrap();
     let instances = training_batch(&trace, 1, 0).unwrap();
-    let autodiff = device.clone().autodiff();
     let (loss_trace, teacher_trace, _) =
-        imitation_loss(&trace, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        imitation(&trace, &state.policy, &state.baseline, &policy_config, &instances, &device).unwrap();
     let (loss_set, teacher_set, _) =
-        imitation_loss(&set, &state.policy, &policy_config, &instances, 0, 9, &autodiff).unwrap();
+        imitation(&set, &state.policy, &state.baseline, &policy_config, &instances, &device).unwrap();
     assert_eq!(teacher_trace, teacher_set);
     let (loss_trace, loss_set): (f32, f32) = (loss_trace.into_scalar(), loss_set.into_scalar());
     assert!(loss_set < loss_trace, "set {loss_set}, trace order {loss_trace}");
