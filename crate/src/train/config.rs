@@ -310,7 +310,7 @@ impl TrainConfig {
                 if !(spec.weight.is_finite() && spec.weight > 0.0) {
                     return Err(TrainError::Config(format!("data[{i}].weight must be positive")));
                 }
-                DataSampler::new(spec).map_err(|e| TrainError::Config(format!("data[{i}]: {e}")))
+                DataSampler::new(spec).map_err(|source| TrainError::Data { index: i, source })
             })
             .collect()
     }

@@ -82,28 +82,46 @@ pub(super) fn one() -> f64 {
     1.0
 }
 
+/// What is wrong with a `[[data]]` entry.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum DataError {
+    #[error("{0}: the list is empty")]
+    EmptyList(&'static str),
+    #[error(transparent)]
+    UnknownName(#[from] crate::names::UnknownName),
+    #[error("{what}: [{low}, {high}] is not a range from low to high")]
+    NotARange { what: &'static str, low: String, high: String },
+    #[error("deps must lie from 0 to 1")]
+    DepsOutside,
+    #[error("depth must be at least 1 hop")]
+    NoDepth,
+}
+
 /// The values a list of names stands for (`default` alone when there is no list), or what
 /// is wrong with it.
-pub(super) fn parsed<T, E: std::fmt::Display>(
+pub(super) fn parsed<T>(
     names: Option<&OneOf<String>>,
     default: T,
-    what: &str,
-    parse: impl Fn(&str) -> Result<T, E>,
-) -> Result<Vec<T>, String> {
+    what: &'static str,
+    parse: impl Fn(&str) -> Result<T, crate::names::UnknownName>,
+) -> Result<Vec<T>, DataError> {
     let Some(names) = names else { return Ok(vec![default]) };
     let names = names.values();
     if names.is_empty() {
-        return Err(format!("{what}: the list is empty"));
+        return Err(DataError::EmptyList(what));
     }
-    names.iter().map(|n| parse(n).map_err(|e| e.to_string())).collect()
+    Ok(names.iter().map(|n| parse(n)).collect::<Result<_, _>>()?)
 }
 
 /// `(low, high)` when `low <= high` (which no NaN is), else what is wrong with it.
-pub(super) fn low_high<T: PartialOrd + Copy + std::fmt::Display>((a, b): (T, T), what: &str) -> Result<(T, T), String> {
+pub(super) fn low_high<T: PartialOrd + Copy + std::fmt::Display>(
+    (a, b): (T, T),
+    what: &'static str,
+) -> Result<(T, T), DataError> {
     if a <= b {
         Ok((a, b))
     } else {
-        Err(format!("{what}: [{a}, {b}] is not a range from low to high"))
+        Err(DataError::NotARange { what, low: a.to_string(), high: b.to_string() })
     }
 }
 
@@ -123,7 +141,7 @@ pub struct DataSampler {
 }
 
 impl DataSampler {
-    pub(super) fn new(spec: &DataSpec) -> Result<Self, String> {
+    pub(super) fn new(spec: &DataSpec) -> Result<Self, DataError> {
         let structures = parsed(Some(&spec.structure), Structure::Mixed, "structure", Structure::parse)?;
         let layouts = parsed(spec.layout.as_ref(), Layout::Disk, "layout", Layout::parse)?;
         let bases = parsed(spec.base.as_ref(), BasePlacement::Annulus, "base", BasePlacement::parse)?;
@@ -131,11 +149,11 @@ impl DataSampler {
         let deps =
             low_high(spec.deps.map_or((paper.anchor_probability, paper.anchor_probability), |d| d.bounds()), "deps")?;
         if !(0.0..=1.0).contains(&deps.0) || !(0.0..=1.0).contains(&deps.1) {
-            return Err("deps must lie from 0 to 1".into());
+            return Err(DataError::DepsOutside);
         }
         let depth = low_high(spec.depth.map_or((paper.rings - 1, paper.rings - 1), |d| d.bounds()), "depth")?;
         if depth.0 == 0 {
-            return Err("depth must be at least 1 hop".into());
+            return Err(DataError::NoDepth);
         }
         Ok(Self {
             structures,

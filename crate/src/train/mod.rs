@@ -60,6 +60,8 @@ use crate::stats::paired_t_test_greater;
 pub enum TrainError {
     #[error("training config: {0}")]
     Config(String),
+    #[error("training config: data[{index}]: {source}")]
+    Data { index: usize, source: DataError },
     #[error(transparent)]
     Decode(#[from] DecodeError),
     #[error(transparent)]
