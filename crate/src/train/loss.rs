@@ -108,8 +108,12 @@ pub(super) fn imitation_loss(
     ))
 }
 
-/// The imitation loss with the baseline's beam search as the teacher: its plans' rounds,
-/// each in the order the beam search picked its pairs, scored under the policy.
+/// The imitation loss with the baseline's beam search as the teacher, on the instances
+/// where it beat the baseline's greedy plan: from the first round where the two plans part,
+/// the beam search's rounds, each in the order it picked its pairs, scored under the policy
+/// (the rounds before are replayed as the history). So the loss is about the choices the
+/// search improved on, not about sharpening the greedy ones; an instance the search did
+/// not improve adds nothing. The mean is over the whole batch.
 fn beam_imitation_loss(
     config: &TrainConfig,
     networks: &Networks<'_>,
@@ -121,17 +125,34 @@ fn beam_imitation_loss(
     let refs: Vec<&Instance> = instances.iter().collect();
     let greedy = Decoding::new(baseline, policy_config, inference).env(options).run(&refs)?.rollouts;
     let mut traces = Vec::with_capacity(instances.len());
-    for instance in instances {
-        traces.push(beam_search(baseline, policy_config, instance, options, beam, inference)?.trace);
+    let mut unscored = Vec::with_capacity(instances.len());
+    let mut weights = Vec::with_capacity(instances.len());
+    for (instance, greedy) in instances.iter().zip(&greedy) {
+        let trace = beam_search(baseline, policy_config, instance, options, beam, inference)?.trace;
+        let as_set = |pairs: &[(usize, usize)]| {
+            let mut pairs = pairs.to_vec();
+            pairs.sort_unstable();
+            pairs
+        };
+        let shared = trace
+            .rounds
+            .iter()
+            .zip(&greedy.trace.rounds)
+            .take_while(|(a, b)| as_set(&a.assignments) == as_set(&b.assignments))
+            .count();
+        weights.push(if trace.reward > greedy.reward { 1.0f32 } else { 0.0 });
+        unscored.push(shared);
+        traces.push(trace);
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let unscored = vec![0; instances.len()];
     let log_probs = match config.teacher_scoring {
         TeacherScoring::Rounds => teacher_log_probs_after,
         TeacherScoring::SideBySide => teacher_log_probs_side_by_side,
     }(policy, policy_config, &refs, &traces, &unscored, config.teacher_order, training)?;
+    let n = weights.len();
+    let weights = Tensor::<1>::from_data(TensorData::new(weights, [n]), training);
     Ok((
-        log_probs.neg().mean(),
+        log_probs.mul(weights).neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
         completion_rates(instances, greedy.iter().map(|r| r.reward)),
     ))

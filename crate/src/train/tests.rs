@@ -477,7 +477,8 @@ fn a_teacher_started_from_the_policy_never_trails_the_policy() {
 }
 
 /// With `teacher_beam` the teacher is the baseline's beam search: its plans are those of
-/// `beam_search`, never below the baseline's greedy plans, and their loss is finite; a
+/// `beam_search`, never below the baseline's greedy plans, and the loss is positive when
+/// it improved on one of them and zero otherwise; a
 /// beam does not go with a teacher started from the policy, and a bad beam is named.
 #[test]
 fn a_beam_teacher_is_the_baselines_beam_search() {
@@ -500,8 +501,10 @@ fn a_beam_teacher_is_the_baselines_beam_search() {
         .collect();
     assert_eq!(teacher, completion_rates(&instances, searched.into_iter()));
     assert!(teacher.iter().zip(&greedy).all(|(t, g)| t >= g), "{teacher:?} against {greedy:?}");
+    // Only the instances the beam search improved on are scored.
     let loss: f32 = loss.into_scalar();
-    assert!(loss.is_finite() && loss > 0.0, "loss {loss}");
+    let improved = teacher.iter().zip(&greedy).any(|(t, g)| t > g);
+    assert!(loss.is_finite() && (loss > 0.0) == improved, "loss {loss}, improved {improved}");
     let both = CONFIG.replace("workers = 2", "teacher_beam = \"2x3\"\nteacher_start = \"policy\"");
     let err = TrainConfig::from_toml(&both).unwrap_err().to_string();
     assert!(err.contains("teacher_start goes with the search teacher"), "{err}");
