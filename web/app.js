@@ -12,9 +12,9 @@ import { renderLayers, renderNode, renderRound } from './attention.js';
 import { narration, pairText, roundStory, whyText } from './explain.js';
 import { LINK_LIMIT, deflated, inflated } from './links.js';
 import { PlanningWorker } from './planning.js';
+import { restoreWork, saveWork } from './storage.js';
 
 const $ = (id) => document.getElementById(id);
-const STORAGE_KEY = 'c2t.work.v1';
 const DEFAULT_SETUP = { preset: 'T50U3', structure: 'mixed', tasks: 50, uavs: 3, range: 1.8, seed: 1 };
 
 // The user's work. Plans belong to the instance they were made for; an edit starts a new
@@ -62,7 +62,7 @@ function afterChange({ keepTime = false } = {}) {
     screen.playing = false;
   }
   if (screen.selected != null && (!work.instance || screen.selected > work.instance.tasks.length)) screen.selected = null;
-  save();
+  saveWork(work, say);
   renderAll();
 }
 
@@ -98,46 +98,6 @@ function redo() {
   work = next;
   afterChange();
   say('Redone.');
-}
-
-// ---------------------------------------------------------------- persistence
-
-// Saves the work in localStorage: all of it if it fits, else without the attention
-// (large), else the instance alone, saying so rather than losing it quietly.
-function save() {
-  if (!work.instance) return;
-  const plans = (keepInspection) => work.plans.map((p) => ({ ...p, inspecting: undefined, result: keepInspection ? p.result : { ...p.result, inspection: undefined } }));
-  const attempts = [
-    () => ({ ...work, plans: plans(true) }),
-    () => ({ ...work, plans: plans(false) }),
-    () => ({ instance: work.instance, plans: [], shown: -1, compare: -1 }),
-  ];
-  for (const [i, attempt] of attempts.entries()) {
-    try {
-      localStorage.setItem(STORAGE_KEY, JSON.stringify(attempt()));
-      if (i === 2 && work.plans.length > 0) say('The browser\'s storage is full: after a reload only the instance will be back, not its plans.', 'warning');
-      return;
-    } catch {
-      // Too large for the storage: try a smaller form.
-    }
-  }
-  say('The browser would not store the instance; save it to a file (Save instance) to keep it.', 'warning');
-}
-
-function restore() {
-  const text = localStorage.getItem(STORAGE_KEY);
-  if (!text) return null;
-  try {
-    const stored = JSON.parse(text);
-    const instance = core.checkInstance(stored.instance);
-    const plans = Array.isArray(stored.plans) ? stored.plans.filter((p) => p?.result?.trace && p?.result?.plan) : [];
-    return { instance, plans, shown: Math.min(stored.shown ?? -1, plans.length - 1), compare: Math.min(stored.compare ?? -1, plans.length - 1) };
-  } catch (error) {
-    // Keep the unreadable text aside rather than overwrite it with new work.
-    localStorage.setItem(`${STORAGE_KEY}.unreadable`, text);
-    say(`The work saved in this browser could not be read (${errorText(error)}); it is kept under "${STORAGE_KEY}.unreadable".`, 'warning');
-    return null;
-  }
 }
 
 // ---------------------------------------------------------------- generating and links
@@ -1093,7 +1053,7 @@ async function main() {
   wire();
   renderSolverOptions();
 
-  const stored = restore();
+  const stored = restoreWork(core.checkInstance, say, errorText);
   const linked = await openLink(stored);
   // A link pasted into this tab changes only the hash: open it the same way.
   window.addEventListener('hashchange', async () => {
