@@ -613,6 +613,17 @@ test('the model plans on WebGPU, and the plan is the CPU\'s', async () => {
     return JSON.parse(readFileSync(path, 'utf8')).routes;
   };
   assert.deepEqual(await saved(0), await saved(1));
+  // The beam search reads the logits back once per round of the beam, asynchronously on
+  // WebGPU: the same plan on both backends.
+  await page.selectOption('#decoding', 'beam');
+  await page.fill('#beam-width', '2');
+  await page.fill('#beam-expansion', '2');
+  const gpuBeam = await planWith(page, 'model:c2t-ja', 'auto');
+  assert.equal(await page.getAttribute('#backend-label', 'data-backend'), 'webgpu');
+  const cpuBeam = await planWith(page, 'model:c2t-ja', 'cpu');
+  assert.match(gpuBeam, /^C2T-JA, beam 2 × 2: /);
+  assert.equal(gpuBeam.replace(/^.*?:/, ''), cpuBeam.replace(/^.*?:/, ''));
+  assert.deepEqual(await saved(2), await saved(3));
   await page.screenshot({ path: join(artifacts, 'planner-webgpu.png') });
   assert.deepEqual(page.errors, []);
 });
