@@ -4,6 +4,7 @@
 #   pkg/core/  the core alone (feature `model` off): what the page's main thread loads;
 #   pkg/       the core and the policy network: what the planning worker loads when a
 #              model is first asked for.
+# Each wasm and its glue get a gzip copy beside them (FILE.gz) for `c2t serve`.
 # The wasm uses SIMD (simd128, set for every wasm32 build in .cargo/config.toml; every
 # current browser has it). A cold build compiles burn with its flex and WebGPU backends for
 # wasm32 (about 20 minutes on two cores).
@@ -24,7 +25,9 @@ build() { # OUT_DIR CARGO_FLAGS...
     --enable-mutable-globals --enable-reference-types --enable-multivalue \
     "$CARGO_TARGET_DIR/wasm32-unknown-unknown/release/c2t_web.wasm" -o "$optimized/c2t_web.wasm"
   wasm-bindgen --target web --no-typescript --remove-name-section --out-dir "$out" "$optimized/c2t_web.wasm"
-  ls -l "$out/c2t_web_bg.wasm"
+  # gzip copies beside them, which `c2t serve` sends to browsers that accept gzip.
+  gzip -9 -k -f "$out/c2t_web_bg.wasm" "$out/c2t_web.js"
+  ls -l "$out/c2t_web_bg.wasm" "$out/c2t_web_bg.wasm.gz"
 }
 build pkg/core --no-default-features
 build pkg

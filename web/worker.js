@@ -52,7 +52,10 @@ async function webgpuAvailable() {
 async function fetchBytes(url, progress) {
   const response = await fetch(url);
   if (!response.ok) throw new Error(`${url}: the server answered ${response.status} ${response.statusText}`);
-  const total = Number(response.headers.get('Content-Length')) || 0;
+  // A compressed reply's Content-Length counts compressed bytes, while the stream gives the
+  // file's own: `c2t serve` names the file's size then, and without it the total is unknown.
+  const size = response.headers.get('Content-Encoding') ? response.headers.get('X-Uncompressed-Length') : response.headers.get('Content-Length');
+  const total = Number(size) || 0;
   if (!response.body) return new Uint8Array(await response.arrayBuffer());
   const reader = response.body.getReader();
   const chunks = [];

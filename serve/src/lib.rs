@@ -1,5 +1,8 @@
 //! A static file server for the planner page: GET and HEAD of files under one folder, on
 //! 127.0.0.1 only, one thread per connection, nothing outside the folder and no dot files.
+//! A file with a gzip copy beside it (`FILE.gz`, as `scripts/build-web.sh` writes for the
+//! wasm) is sent compressed to a browser that accepts gzip, unless the copy is older than
+//! the file.
 //!
 //! It depends on nothing but the standard library, so that the README's main command can
 //! serve the page without building the planning core or burn natively. `c2t serve` and the
@@ -127,39 +130,92 @@ pub fn resolve(root: &Path, target: &str) -> Option<PathBuf> {
     Some(file)
 }
 
+/// What the server sends back for one request.
+#[derive(Debug, PartialEq, Eq)]
+pub struct Reply {
+    pub status: &'static str,
+    pub kind: &'static str,
+    pub body: Vec<u8>,
+    /// The body is the file's gzip copy; the file itself has this many bytes.
+    pub gzipped: Option<u64>,
+}
+
+/// The reply to `method target` under `root`; `gzip` says whether the client accepts gzip.
+pub fn reply(root: &Path, method: &str, target: &str, gzip: bool) -> Reply {
+    let plain = |status, body: &[u8]| Reply { status, kind: "text/plain", body: body.to_vec(), gzipped: None };
+    if !matches!(method, "GET" | "HEAD") {
+        return plain("405 Method Not Allowed", b"only GET and HEAD");
+    }
+    let Some(file) = resolve(root, target) else { return plain("403 Forbidden", b"forbidden") };
+    let Ok(meta) = std::fs::metadata(&file) else { return plain("404 Not Found", b"not found") };
+    if gzip {
+        if let Some(body) = fresh_gzip_copy(&file, &meta) {
+            return Reply { status: "200 OK", kind: content_type(&file), body, gzipped: Some(meta.len()) };
+        }
+    }
+    match std::fs::read(&file) {
+        Ok(body) => Reply { status: "200 OK", kind: content_type(&file), body, gzipped: None },
+        Err(_) => plain("404 Not Found", b"not found"),
+    }
+}
+
+/// The bytes of `FILE.gz` when it exists and is not older than the file.
+fn fresh_gzip_copy(file: &Path, meta: &std::fs::Metadata) -> Option<Vec<u8>> {
+    let mut name = file.as_os_str().to_owned();
+    name.push(".gz");
+    let copy = PathBuf::from(name);
+    let copy_meta = std::fs::metadata(&copy).ok()?;
+    if copy_meta.modified().ok()? < meta.modified().ok()? {
+        return None;
+    }
+    std::fs::read(copy).ok()
+}
+
+/// Whether an `Accept-Encoding` header's value accepts gzip (a `q=0` refuses it).
+pub fn accepts_gzip(value: &str) -> bool {
+    value.split(',').any(|coding| {
+        let mut parts = coding.split(';').map(str::trim);
+        parts.next().is_some_and(|name| name.eq_ignore_ascii_case("gzip"))
+            && !parts.any(|p| p.replace(' ', "") == "q=0" || p.replace(' ', "") == "q=0.0")
+    })
+}
+
 /// Answers one HTTP/1.1 request on `stream`, then closes it.
 fn answer(root: &Path, stream: TcpStream) -> std::io::Result<()> {
     let mut reader = BufReader::new(stream.try_clone()?);
     let mut request = String::new();
     reader.read_line(&mut request)?;
+    let mut gzip = false;
     loop {
         let mut header = String::new();
         if reader.read_line(&mut header)? == 0 || header == "\r\n" || header == "\n" {
             break;
         }
+        if let Some((name, value)) = header.split_once(':') {
+            if name.trim().eq_ignore_ascii_case("accept-encoding") {
+                gzip = accepts_gzip(value.trim());
+            }
+        }
     }
     let mut parts = request.split_whitespace();
     let (method, target) = (parts.next().unwrap_or(""), parts.next().unwrap_or("/"));
-    let (status, body, kind) = if !matches!(method, "GET" | "HEAD") {
-        ("405 Method Not Allowed", b"only GET and HEAD".to_vec(), "text/plain")
-    } else {
-        match resolve(root, target) {
-            None => ("403 Forbidden", b"forbidden".to_vec(), "text/plain"),
-            Some(file) => match std::fs::read(&file) {
-                Ok(bytes) => ("200 OK", bytes, content_type(&file)),
-                Err(_) => ("404 Not Found", b"not found".to_vec(), "text/plain"),
-            },
-        }
+    let reply = reply(root, method, target, gzip);
+    let encoding = match reply.gzipped {
+        // The page's downloads show their progress against the file's own size.
+        Some(length) => format!("Content-Encoding: gzip\r\nX-Uncompressed-Length: {length}\r\n"),
+        None => String::new(),
     };
     let mut stream = stream;
     write!(
         stream,
-        "HTTP/1.1 {status}\r\nContent-Type: {kind}\r\nContent-Length: {}\r\n\
+        "HTTP/1.1 {}\r\nContent-Type: {}\r\nContent-Length: {}\r\n{encoding}Vary: Accept-Encoding\r\n\
          Cache-Control: no-cache\r\nConnection: close\r\n\r\n",
-        body.len()
+        reply.status,
+        reply.kind,
+        reply.body.len()
     )?;
     if method != "HEAD" {
-        stream.write_all(&body)?;
+        stream.write_all(&reply.body)?;
     }
     stream.flush()
 }
@@ -185,6 +241,38 @@ mod tests {
         assert_eq!(content_type(Path::new("pkg/c2t_web_bg.wasm")), "application/wasm");
         assert_eq!(content_type(Path::new("web/app.js")), "text/javascript; charset=utf-8");
         assert_eq!(content_type(Path::new("LICENSE")), "application/octet-stream");
+    }
+
+    #[test]
+    fn a_fresh_gzip_copy_goes_to_clients_that_accept_gzip() {
+        let dir = std::env::temp_dir().join(format!("c2t-serve-gzip-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        std::fs::write(dir.join("index.html"), "<p>hi</p>").unwrap();
+        std::fs::write(dir.join("a.wasm"), b"plain bytes").unwrap();
+        std::fs::write(dir.join("a.wasm.gz"), b"gz").unwrap();
+        let gzipped = reply(&dir, "GET", "/a.wasm", true);
+        assert_eq!((gzipped.status, gzipped.kind), ("200 OK", "application/wasm"));
+        assert_eq!((gzipped.body.as_slice(), gzipped.gzipped), (b"gz".as_slice(), Some(11)));
+        let plain = reply(&dir, "GET", "/a.wasm", false);
+        assert_eq!((plain.body.as_slice(), plain.gzipped), (b"plain bytes".as_slice(), None));
+        // A copy older than its file is stale: the file itself goes out.
+        let old = std::time::SystemTime::now() - std::time::Duration::from_secs(3600);
+        std::fs::File::options().write(true).open(dir.join("a.wasm.gz")).unwrap().set_modified(old).unwrap();
+        assert_eq!(reply(&dir, "GET", "/a.wasm", true).gzipped, None);
+        assert_eq!(reply(&dir, "GET", "/index.html", true).body, b"<p>hi</p>");
+        assert_eq!(reply(&dir, "GET", "/missing.js", true).status, "404 Not Found");
+        assert_eq!(reply(&dir, "POST", "/a.wasm", true).status, "405 Method Not Allowed");
+        assert_eq!(reply(&dir, "GET", "/../x", true).status, "403 Forbidden");
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn accept_encoding_is_read_as_browsers_write_it() {
+        assert!(accepts_gzip("gzip, deflate, br, zstd"));
+        assert!(accepts_gzip("br;q=1.0, GZIP;q=0.5"));
+        assert!(!accepts_gzip("br, deflate"));
+        assert!(!accepts_gzip("gzip;q=0"));
+        assert!(!accepts_gzip(""));
     }
 
     #[test]
