@@ -198,7 +198,7 @@ fn bench_prints_the_papers_table_layout() {
     let out = c2t(&["bench", "--family", "T20", "--solver", "greedy"]);
     assert!(stderr(&out).contains("family \"T20\""), "{}", stderr(&out));
     let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy,samples=3"]);
-    assert!(stderr(&out).contains("samples and symmetries go with model:FILE"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("samples, beam and symmetries go with model:FILE"), "{}", stderr(&out));
 }
 
 /// The paper's three experiments stay runnable: each suite at a tiny count, on a small
