@@ -965,9 +965,11 @@ function wire() {
     } else if (key === 'ArrowLeft') {
       event.preventDefault();
       setTime(Math.ceil(screen.t - 1e-9) - 1);
-    } else if (key === 'Home') setTime(0);
-    else if (key === 'End') setTime(rounds());
-    else if (key === 'e' || key === 'E') {
+    } else if (key === 'Home' || key === 'End') {
+      // The player's keys, not the page's: without this the page scrolls to its top or end.
+      event.preventDefault();
+      setTime(key === 'Home' ? 0 : rounds());
+    } else if (key === 'e' || key === 'E') {
       $('edit-mode').checked = !$('edit-mode').checked;
       screen.drag = null;
       renderAll();

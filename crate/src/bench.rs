@@ -322,7 +322,12 @@ impl std::str::FromStr for Method {
             Some(("model", file)) if !file.is_empty() => {
                 MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false, beam: None }
             }
-            _ => match crate::SolverName::parse(head).map_err(|e| fail(e.to_string()))? {
+            _ => match crate::SolverName::parse(head).map_err(|e| {
+                // A label with a comma or a colon is read as part of the method: its words
+                // then stand where the solver's name should.
+                let hint = if head.contains(' ') { " (a label may not contain ',' or ':')" } else { "" };
+                fail(format!("{e}{hint}"))
+            })? {
                 crate::SolverName::Greedy => MethodKind::Greedy,
                 crate::SolverName::Random => MethodKind::Random,
                 crate::SolverName::Search => MethodKind::Search { iterations: 0 },
@@ -562,6 +567,7 @@ mod tests {
     fn bad_methods_say_what_is_wrong() {
         for (text, says) in [
             ("oracle", "unknown solver \"oracle\""),
+            ("a, b=greedy", "a label may not contain ',' or ':'"),
             ("greedy,samples=3", "samples, beam and symmetries go with model:FILE"),
             ("search,beam=2x2", "samples, beam and symmetries go with model:FILE"),
             ("model:a.c2t,beam=4", "write WIDTHxEXPANSION"),

@@ -304,6 +304,9 @@ test('draw by hand, refuse a cycle, open a bad file, and find the work after a r
   await page.mouse.move(...at(0.7, 0.7));
   await page.waitForFunction(() => /^Task 2 cannot be taken in round 1: it needs task 1 done first\.$/.test(document.getElementById('why').textContent));
   await page.keyboard.press('End');
+  // End moves the player to the last round and leaves the page where it is.
+  await page.waitForFunction(() => /^Round (\d+) of \1$/.test(document.getElementById('round-label').textContent));
+  assert.deepEqual(await page.locator('#map').boundingBox(), box);
   await page.mouse.move(...at(0.705, 0.7));
   await page.waitForFunction(() => /^Task 2 was done by UAV \d in round \d\.$/.test(document.getElementById('why').textContent));
   // Off the tasks, with nothing selected (a click on an empty spot clears the selection).
