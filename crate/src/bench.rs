@@ -323,9 +323,13 @@ impl std::str::FromStr for Method {
                 MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false, beam: None }
             }
             _ => match crate::SolverName::parse(head).map_err(|e| {
-                // A label with a comma or a colon is read as part of the method: its words
-                // then stand where the solver's name should.
-                let hint = if head.contains(' ') { " (a label may not contain ',' or ':')" } else { "" };
+                // A label with a comma or a colon is read as part of the method: say so when
+                // what follows its `=` is a method.
+                let labelled = text.split_once('=').is_some_and(|(_, rest)| {
+                    let kind = rest.split(',').next().unwrap_or_default();
+                    kind.starts_with("model:") || crate::SolverName::parse(kind).is_ok()
+                });
+                let hint = if labelled { " (a label may not contain ',' or ':')" } else { "" };
                 fail(format!("{e}{hint}"))
             })? {
                 crate::SolverName::Greedy => MethodKind::Greedy,
@@ -568,6 +572,7 @@ mod tests {
         for (text, says) in [
             ("oracle", "unknown solver \"oracle\""),
             ("a, b=greedy", "a label may not contain ',' or ':'"),
+            ("x: y=model:a.c2t", "a label may not contain ',' or ':'"),
             ("greedy,samples=3", "samples, beam and symmetries go with model:FILE"),
             ("search,beam=2x2", "samples, beam and symmetries go with model:FILE"),
             ("model:a.c2t,beam=4", "write WIDTHxEXPANSION"),
