@@ -6,8 +6,7 @@ use burn::prelude::*;
 use c2t::instance::{Task, Uav};
 use c2t::model::calibrate::{calibrate_batch_norm, calibrate_batch_norm_by_round};
 use c2t::model::decode::{
-    beam_search, decode_on_device, plan, teacher_log_probs, teacher_log_probs_after, Beam, Decoding, InferenceOptions,
-    Selection, TeacherOrder,
+    beam_search, decode_on_device, plan, Beam, Decoding, InferenceOptions, Selection, TeacherOrder, Teaching,
 };
 use c2t::model::features::node_inputs;
 use c2t::model::store::{from_bytes, read_header, to_bytes, StoreError};
@@ -423,7 +422,9 @@ fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
         let refs: Vec<&Instance> = batch.iter().collect();
         let greedy = greedy_decode(&network, &config, &refs, &device());
         let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
-        let scored = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Trace, &device()).unwrap();
+        let scored = Decoding::new(&network, &config, &device())
+            .score_teachers(&refs, &traces, Teaching { order: TeacherOrder::Trace, ..Default::default() })
+            .unwrap();
         let a = greedy.log_probs.into_data().try_to_vec::<f32>().unwrap();
         let b = scored.into_data().try_to_vec::<f32>().unwrap();
         for (x, y) in a.iter().zip(&b) {
@@ -457,7 +458,8 @@ fn a_teacher_round_scored_in_the_networks_order_is_a_set() {
         }
     }
     let score = |teachers: &[c2t::Trace], order| {
-        teacher_log_probs(&network, &config, &refs, teachers, order, &device())
+        Decoding::new(&network, &config, &device())
+            .score_teachers(&refs, teachers, Teaching { order, ..Default::default() })
             .unwrap()
             .into_data()
             .try_to_vec::<f32>()
@@ -495,7 +497,8 @@ fn replayed_rounds_are_not_scored() {
     let refs: Vec<&Instance> = batch.iter().collect();
     let greedy = greedy_decode(&network, &config, &refs, &device());
     let traces: Vec<c2t::Trace> = greedy.rollouts.iter().map(|r| r.trace.clone()).collect();
-    let whole = teacher_log_probs(&network, &config, &refs, &traces, TeacherOrder::Policy, &device())
+    let whole = Decoding::new(&network, &config, &device())
+        .score_teachers(&refs, &traces, Teaching { order: TeacherOrder::Policy, ..Default::default() })
         .unwrap()
         .into_data()
         .try_to_vec::<f32>()
@@ -504,12 +507,16 @@ fn replayed_rounds_are_not_scored() {
     let mut previous = vec![f32::NEG_INFINITY; batch.len()];
     for replayed in 0..=longest {
         let unscored = vec![replayed; batch.len()];
-        let score =
-            teacher_log_probs_after(&network, &config, &refs, &traces, &unscored, TeacherOrder::Policy, &device())
-                .unwrap()
-                .into_data()
-                .try_to_vec::<f32>()
-                .unwrap();
+        let score = Decoding::new(&network, &config, &device())
+            .score_teachers(
+                &refs,
+                &traces,
+                Teaching { unscored: &unscored, order: TeacherOrder::Policy, ..Default::default() },
+            )
+            .unwrap()
+            .into_data()
+            .try_to_vec::<f32>()
+            .unwrap();
         for b in 0..batch.len() {
             if replayed == 0 {
                 assert!(
@@ -560,11 +567,19 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
         let mut network = init_seeded(&config, &autodiff, 0);
         let mut optimizer = AdamConfig::new().init();
         let mean = |network: &PolicyNetwork| -> f32 {
-            teacher_log_probs(network, &config, &refs, &teachers, order, &autodiff).unwrap().mean().into_scalar()
+            Decoding::new(network, &config, &autodiff)
+                .score_teachers(&refs, &teachers, Teaching { order, ..Default::default() })
+                .unwrap()
+                .mean()
+                .into_scalar()
         };
         let before = mean(&network);
         for _ in 0..8 {
-            let loss = teacher_log_probs(&network, &config, &refs, &teachers, order, &autodiff).unwrap().neg().mean();
+            let loss = Decoding::new(&network, &config, &autodiff)
+                .score_teachers(&refs, &teachers, Teaching { order, ..Default::default() })
+                .unwrap()
+                .neg()
+                .mean();
             let grads = GradientsParams::from_grads(loss.backward(), &network);
             network = optimizer.step(1e-3, network, grads);
         }
@@ -576,7 +591,8 @@ fn imitation_steps_make_the_teacher_plans_more_likely() {
     let mut broken = teachers[0].clone();
     broken.rounds[0].assignments[0].1 = batch[0].num_tasks() + 5;
     for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
-        let error = teacher_log_probs(&network, &config, &refs[..1], &[broken.clone()], order, &autodiff)
+        let error = Decoding::new(&network, &config, &autodiff)
+            .score_teachers(&refs[..1], &[broken.clone()], Teaching { order, ..Default::default() })
             .unwrap_err()
             .to_string();
         assert!(error.contains("round 1") && error.contains("does not exist"), "{error}");
@@ -716,7 +732,9 @@ fn calibration_by_round_normalizes_each_round_as_training_does() {
     // calibration normalizes every round with one mean, and strays further.
     let teachers: Vec<c2t::Trace> = training.rollouts.iter().map(|r| r.trace.clone()).collect();
     let score = |net: &PolicyNetwork, config: &PolicyConfig| {
-        teacher_log_probs(net, config, &refs, &teachers, TeacherOrder::Trace, &device()).unwrap()
+        Decoding::new(net, config, &device())
+            .score_teachers(&refs, &teachers, Teaching { order: TeacherOrder::Trace, ..Default::default() })
+            .unwrap()
     };
     let plain_difference = max_difference(training.log_probs.inner(), score(&plain, &config));
     assert!(plain_difference > by_round_difference, "plain {plain_difference}, by round {by_round_difference}");

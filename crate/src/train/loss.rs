@@ -4,9 +4,7 @@ use burn::prelude::*;
 
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
-use crate::model::decode::{
-    beam_search, teacher_log_probs_after, teacher_log_probs_side_by_side, DecodeError, Decoding, TeacherScoring,
-};
+use crate::model::decode::{beam_search, DecodeError, Decoding, Teaching};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
@@ -97,10 +95,8 @@ pub(super) fn imitation_loss(
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let log_probs = match config.teacher_scoring {
-        TeacherScoring::Rounds => teacher_log_probs_after,
-        TeacherScoring::SideBySide => teacher_log_probs_side_by_side,
-    }(policy, policy_config, &refs, &traces, &kept_rounds, config.teacher_order, training)?;
+    let teaching = Teaching { unscored: &kept_rounds, order: config.teacher_order, scoring: config.teacher_scoring };
+    let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
     Ok((
         log_probs.neg().mean(),
         completion_rates(instances, teacher_rewards.into_iter()),
@@ -145,10 +141,8 @@ fn beam_imitation_loss(
         traces.push(trace);
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let log_probs = match config.teacher_scoring {
-        TeacherScoring::Rounds => teacher_log_probs_after,
-        TeacherScoring::SideBySide => teacher_log_probs_side_by_side,
-    }(policy, policy_config, &refs, &traces, &unscored, config.teacher_order, training)?;
+    let teaching = Teaching { unscored: &unscored, order: config.teacher_order, scoring: config.teacher_scoring };
+    let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
     let n = weights.len();
     let weights = Tensor::<1>::from_data(TensorData::new(weights, [n]), training);
     Ok((

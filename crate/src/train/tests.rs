@@ -159,8 +159,7 @@ fn episode_log_probs(
     let refs: Vec<&Instance> = views.iter().collect();
     let traces: Vec<crate::plan::Trace> = rollouts.iter().map(|r| r.trace.clone()).collect();
     let log_probs =
-        crate::model::decode::teacher_log_probs(policy, policy_config, &refs, &traces, TeacherOrder::Trace, device)
-            .unwrap();
+        Decoding::new(policy, policy_config, device).score_teachers(&refs, &traces, Default::default()).unwrap();
     log_probs.detach().into_data().try_to_vec::<f32>().unwrap().into_iter().map(f64::from).collect()
 }
 

@@ -10,7 +10,9 @@ use crate::model::features::{node_inputs, round_data, RoundData};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::plan::Trace;
 
-use super::{allocate, apply_picks, batch_shape, block_on, decode_with, DecodeError, Forced, Picker, Selection};
+use super::{
+    allocate, apply_picks, batch_shape, block_on, decode_with, DecodeError, Decoding, Forced, Picker, Selection,
+};
 
 /// How the pairs of a teacher's round are put in order when its plan is scored.
 ///
@@ -32,39 +34,52 @@ pub enum TeacherOrder {
     Policy,
 }
 
-/// The log-probability the network gives to each teacher's picks (a trace's rounds, each
-/// round's pairs in the given order), for imitation: `[batch]`, tracked by autodiff on an
-/// autodiff device. A plan becomes a teacher through [`replay`](crate::mdp::replay),
-/// which lists each round's pairs in UAV order. A teacher that breaks a rule of the MDP is
-/// an error.
-pub fn teacher_log_probs(
-    network: &PolicyNetwork,
-    config: &PolicyConfig,
-    instances: &[&Instance],
-    teachers: &[Trace],
-    order: TeacherOrder,
-    device: &Device,
-) -> Result<Tensor<1>, DecodeError> {
-    teacher_log_probs_after(network, config, instances, teachers, &vec![0; teachers.len()], order, device)
+/// How teachers' plans are scored ([`Decoding::score_teachers`]): which rounds, in which
+/// order, in which pass. The default scores every round, in the trace's order, one round
+/// after the other.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct Teaching<'a> {
+    /// The first `unscored[b]` rounds of teacher `b` are only replayed, not scored: the
+    /// rounds someone else played before the teacher took over the episode. The network
+    /// still sees them, as the history it decodes the teacher's rounds in. Missing entries
+    /// are 0.
+    pub unscored: &'a [usize],
+    pub order: TeacherOrder,
+    pub scoring: TeacherScoring,
 }
 
-/// As [`teacher_log_probs`], but the first `unscored[b]` rounds of teacher `b` are only
-/// replayed, not scored: the rounds someone else played before the teacher took over the
-/// episode. The network still sees them, as the history it decodes the teacher's rounds in.
-pub fn teacher_log_probs_after(
-    network: &PolicyNetwork,
-    config: &PolicyConfig,
-    instances: &[&Instance],
-    teachers: &[Trace],
-    unscored: &[usize],
-    order: TeacherOrder,
-    device: &Device,
-) -> Result<Tensor<1>, DecodeError> {
-    let rounds = teacher_rounds(teachers);
-    let picker = Picker::Teacher(&rounds, unscored, order);
-    let decoded =
-        block_on(decode_with(network, config, instances, EnvOptions::default(), picker, false, device, &mut || ()))?;
-    Ok(decoded.log_probs)
+impl Decoding<'_> {
+    /// The log-probability the network gives to each teacher's picks (a trace's rounds,
+    /// each round's pairs in the given order), for imitation: `[batch]`, tracked by
+    /// autodiff on an autodiff device. A plan becomes a teacher through
+    /// [`replay`](crate::mdp::replay), which lists each round's pairs in UAV order. A
+    /// teacher that breaks a rule of the MDP is an error, and so is side-by-side scoring
+    /// with a decoder whose rounds are not independent. The decoding's selection and
+    /// inspection do not apply; teachers are scored under full information.
+    pub fn score_teachers(
+        &self,
+        instances: &[&Instance],
+        teachers: &[Trace],
+        teaching: Teaching<'_>,
+    ) -> Result<Tensor<1>, DecodeError> {
+        let Teaching { unscored, order, scoring } = teaching;
+        let rounds = teacher_rounds(teachers);
+        let (network, config, device) = (self.network, self.config, self.device);
+        match scoring {
+            TeacherScoring::Rounds => {
+                let picker = Picker::Teacher(&rounds, unscored, order);
+                let env = EnvOptions::default();
+                Ok(block_on(decode_with(network, config, instances, env, picker, false, device, &mut || ()))?.log_probs)
+            }
+            TeacherScoring::SideBySide => {
+                if !network.decoder.rounds_are_independent(device) {
+                    return Err(DecodeError::RoundsDependent);
+                }
+                let elements = ROUNDS_AT_ONCE_ELEMENTS;
+                teacher_scores_at_once(network, config, instances, &rounds, unscored, order, elements, device)
+            }
+        }
+    }
 }
 
 /// Each teacher's rounds as their `(uav, node)` pairs, in the order the trace lists them.
@@ -72,37 +87,17 @@ pub(super) fn teacher_rounds(teachers: &[Trace]) -> Vec<Vec<Vec<(usize, usize)>>
     teachers.iter().map(|trace| trace.rounds.iter().map(|r| r.assignments.clone()).collect()).collect()
 }
 
-/// As [`teacher_log_probs_after`], with the rounds scored side by side (see
-/// [`teacher_scores_at_once`]) rather than one after the other. Only for a decoder whose
-/// rounds are independent ([`super::decoder::Decoder::rounds_are_independent`]); otherwise
-/// an error. On this project's CPU backend it is no faster than scoring round by round and
-/// takes more memory (docs/BENCHMARKS.md); it is for devices where fewer, larger operations
-/// pay.
-pub fn teacher_log_probs_side_by_side(
-    network: &PolicyNetwork,
-    config: &PolicyConfig,
-    instances: &[&Instance],
-    teachers: &[Trace],
-    unscored: &[usize],
-    order: TeacherOrder,
-    device: &Device,
-) -> Result<Tensor<1>, DecodeError> {
-    if !network.decoder.rounds_are_independent(device) {
-        return Err(DecodeError::RoundsDependent);
-    }
-    let rounds = teacher_rounds(teachers);
-    teacher_scores_at_once(network, config, instances, &rounds, unscored, order, ROUNDS_AT_ONCE_ELEMENTS, device)
-}
-
 /// How imitation scores a teacher's rounds.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum TeacherScoring {
-    /// One round after the other, as decoding runs ([`teacher_log_probs_after`]).
+    /// One round after the other, as decoding runs. The default.
     #[default]
     Rounds,
-    /// Chunks of rounds in one pass of the decoder ([`teacher_log_probs_side_by_side`]);
-    /// needs the decoder's statistics frozen.
+    /// Chunks of rounds in one pass of the decoder ([`teacher_scores_at_once`]); needs the
+    /// decoder's statistics frozen. On this project's CPU backend it is no faster than
+    /// scoring round by round and takes more memory (docs/BENCHMARKS.md); it is for devices
+    /// where fewer, larger operations pay.
     SideBySide,
 }
 
