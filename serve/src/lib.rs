@@ -175,8 +175,8 @@ fn fresh_gzip_copy(file: &Path, meta: &std::fs::Metadata) -> Option<Vec<u8>> {
 pub fn accepts_gzip(value: &str) -> bool {
     value.split(',').any(|coding| {
         let mut parts = coding.split(';').map(str::trim);
-        parts.next().is_some_and(|name| name.eq_ignore_ascii_case("gzip"))
-            && !parts.any(|p| p.replace(' ', "") == "q=0" || p.replace(' ', "") == "q=0.0")
+        let refused = |p: &str| p.replace(' ', "").strip_prefix("q=").and_then(|q| q.parse::<f64>().ok()) == Some(0.0);
+        parts.next().is_some_and(|name| name.eq_ignore_ascii_case("gzip")) && !parts.any(refused)
     })
 }
 
@@ -272,6 +272,7 @@ mod tests {
         assert!(accepts_gzip("br;q=1.0, GZIP;q=0.5"));
         assert!(!accepts_gzip("br, deflate"));
         assert!(!accepts_gzip("gzip;q=0"));
+        assert!(!accepts_gzip("gzip; q=0.000"));
         assert!(!accepts_gzip(""));
     }
 

@@ -83,8 +83,7 @@ impl Planner {
         } else {
             from_js(options, "plan options")?
         };
-        let beam =
-            request.beam.as_deref().map(str::parse::<Beam>).transpose().map_err(|e| JsError::new(&e.to_string()))?;
+        let beam = request.beam.as_deref().map(str::parse::<Beam>).transpose().map_err(error)?;
         let model = Rc::clone(&self.model);
         Ok(wasm_bindgen_futures::future_to_promise(async move {
             let inference =

@@ -15,13 +15,13 @@ use burn::prelude::*;
 
 use super::plan::SAMPLE_CHUNK;
 use super::read::Reads;
-use super::{decode_from, DecodeError, Decoded, Picker, Selection};
+use super::{decode_from, encode_episodes, DecodeError, Decoded, Picker, Selection};
 pub use crate::beam::{Beam, BeamError};
 use crate::instance::{Instance, BASE};
 use crate::mdp::{Env, EnvOptions};
 use crate::model::decoder::EncodedNodes;
 use crate::model::encoder::LayerInspection;
-use crate::model::features::{node_inputs, round_data};
+use crate::model::features::round_data;
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::policy::Rollout;
 
@@ -52,11 +52,12 @@ pub async fn beam_search_async(
         return Err(DecodeError::EmptyBeam);
     }
     let encoding = Encoding::new(network, config, instance, env_options, device);
-    // Each episode of the beam with the greedy rollout that put it there.
-    let mut kept: Vec<(Env<'_>, Option<Rollout>)> = vec![(Env::new(instance, env_options), None)];
+    // The episodes of the beam, each with the greedy rollout that put it there.
+    let mut kept = vec![Env::new(instance, env_options)];
+    let mut rollouts: Vec<Option<Rollout>> = vec![None];
     let mut best: Option<Rollout> = None;
     while !kept.is_empty() {
-        let children = expand(network, &kept, beam.expansion, &encoding, device).await?;
+        let children = expand(network, &kept, rollouts, beam.expansion, &encoding, device).await?;
         let finished = simulate(network, config, children, &encoding, beam.width * beam.expansion, device).await?;
         for (_, rollout) in &finished {
             if best.as_ref().is_none_or(|b| rollout.reward > b.reward) {
@@ -68,7 +69,7 @@ pub async fn beam_search_async(
         // left to search.
         let mut finished: Vec<(Env<'_>, Rollout)> = finished.into_iter().filter(|(env, _)| !env.is_done()).collect();
         finished.sort_by(|a, b| b.1.reward.total_cmp(&a.1.reward));
-        kept = finished.into_iter().take(beam.width).map(|(env, rollout)| (env, Some(rollout))).collect();
+        (kept, rollouts) = finished.into_iter().take(beam.width).map(|(env, rollout)| (env, Some(rollout))).unzip();
     }
     best.ok_or(DecodeError::EmptyBatch)
 }
@@ -91,9 +92,10 @@ impl<'n> Encoding<'n> {
         env_options: EnvOptions,
         device: &'n Device,
     ) -> Self {
-        let once = env_options.perception_radius.is_none().then(|| {
-            network.encode(&node_inputs(&[instance], None, config.channel_hops(), instance.num_nodes(), device)).0
-        });
+        let once = env_options
+            .perception_radius
+            .is_none()
+            .then(|| encode_episodes(network, config, &[Env::new(instance, env_options)], device).0);
         Self { network, config, device, once }
     }
 
@@ -101,13 +103,7 @@ impl<'n> Encoding<'n> {
     fn of(&self, envs: &[Env<'_>]) -> (EncodedNodes, Vec<LayerInspection>) {
         match &self.once {
             Some(encoded) => (encoded.repeat_each(envs.len()), Vec::new()),
-            None => {
-                let instances: Vec<&Instance> = envs.iter().map(|e| e.instance()).collect();
-                let visible: Vec<Vec<bool>> = envs.iter().map(|e| e.state().known.clone()).collect();
-                let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
-                let inputs = node_inputs(&instances, Some(&visible), self.config.channel_hops(), nodes, self.device);
-                self.network.encode(&inputs)
-            }
+            None => encode_episodes(self.network, self.config, envs, self.device),
         }
     }
 }
@@ -118,13 +114,12 @@ impl<'n> Encoding<'n> {
 /// too, and it is handed down rather than decoded again.
 async fn expand<'i>(
     network: &PolicyNetwork,
-    kept: &[(Env<'i>, Option<Rollout>)],
+    envs: &[Env<'i>],
+    rollouts: Vec<Option<Rollout>>,
     expansion: usize,
     encoding: &Encoding<'_>,
     device: &Device,
 ) -> Result<Vec<(Env<'i>, Option<Rollout>)>, DecodeError> {
-    let envs: Vec<Env<'i>> = kept.iter().map(|(env, _)| env.clone()).collect();
-    let envs = envs.as_slice();
     let batch = envs.len();
     let uavs = envs[0].instance().num_uavs();
     let nodes = envs[0].instance().num_nodes();
@@ -137,7 +132,7 @@ async fn expand<'i>(
     let logits = reads.read().await?.remove(0);
 
     let mut children = Vec::with_capacity(batch * expansion);
-    for (b, env) in envs.iter().enumerate() {
+    for (b, (env, rollout)) in envs.iter().zip(rollouts).enumerate() {
         let at = b * uavs * nodes;
         let logits = &logits[at..at + uavs * nodes];
         let feasible = &data.feasible[at..at + uavs * nodes];
@@ -162,7 +157,7 @@ async fn expand<'i>(
         for (c, action) in actions.iter().enumerate() {
             let mut child = env.clone();
             child.step_pairs(action)?;
-            children.push((child, if c == 0 { kept[b].1.clone() } else { None }));
+            children.push((child, if c == 0 { rollout.clone() } else { None }));
         }
     }
     Ok(children)

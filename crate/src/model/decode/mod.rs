@@ -245,15 +245,9 @@ async fn decode_from(
         return Err(DecodeError::MixedRounds);
     }
     let partial = envs[0].options().perception_radius.is_some();
-    let hops = config.channel_hops();
-
-    let encode = |envs: &[Env<'_>]| {
-        let visible: Option<Vec<Vec<bool>>> = partial.then(|| envs.iter().map(|e| e.state().known.clone()).collect());
-        network.encode(&node_inputs(instances, visible.as_deref(), hops, nodes, device))
-    };
     let (mut encoded, mut layers) = match encoded {
         Some(encoded) => encoded,
-        None => encode(&envs),
+        None => encode_episodes(network, config, &envs, device),
     };
     let mut known_count: usize = envs.iter().map(known_tasks).sum();
     let mut log_probs = Tensor::<1>::zeros([batch], device);
@@ -274,7 +268,7 @@ async fn decode_from(
         // whenever the team has learnt of new ones.
         let known_now: usize = envs.iter().map(known_tasks).sum();
         if partial && known_now != known_count {
-            (encoded, layers) = encode(&envs);
+            (encoded, layers) = encode_episodes(network, config, &envs, device);
             known_count = known_now;
         }
         let data = round_data(&envs, uavs, nodes);
@@ -339,6 +333,22 @@ async fn decode_from(
     };
     let rollouts = envs.iter().map(Rollout::of).collect();
     Ok(Decoded { rollouts, log_probs, inspection })
+}
+
+/// The encoding of episodes' instances under what each episode knows now: the whole
+/// instance under full information, the known tasks under partial observability. Padded to
+/// the largest instance.
+pub(super) fn encode_episodes(
+    network: &PolicyNetwork,
+    config: &PolicyConfig,
+    envs: &[Env<'_>],
+    device: &Device,
+) -> (EncodedNodes, Vec<LayerInspection>) {
+    let instances: Vec<&Instance> = envs.iter().map(|e| e.instance()).collect();
+    let nodes = instances.iter().map(|i| i.num_nodes()).max().unwrap_or(1);
+    let partial = envs.first().is_some_and(|e| e.options().perception_radius.is_some());
+    let visible: Option<Vec<Vec<bool>>> = partial.then(|| envs.iter().map(|e| e.state().known.clone()).collect());
+    network.encode(&node_inputs(&instances, visible.as_deref(), config.channel_hops(), nodes, device))
 }
 
 fn known_tasks(env: &Env<'_>) -> usize {
