@@ -7,6 +7,7 @@ mod calibrate;
 mod eval;
 mod files;
 mod generate;
+mod label;
 mod serve;
 mod solve;
 mod solver;
@@ -43,6 +44,9 @@ enum Command {
     Eval(eval::EvalArgs),
     /// Train a policy network with REINFORCE and a greedy-rollout baseline.
     Train(train::TrainArgs),
+    /// Label a set of instances for imitation: each solved once by the search, the seeds and
+    /// plans written as JSON lines.
+    Label(label::LabelArgs),
     /// Recompute a model's BatchNorm statistics as plain means over batches drawn as in
     /// training (precise BatchNorm); the weights are kept.
     Calibrate(calibrate::CalibrateArgs),
@@ -62,6 +66,7 @@ fn main() -> ExitCode {
         Command::Validate(args) => validate::run(args),
         Command::Eval(args) => eval::run(args, device),
         Command::Train(args) => train::run(args, device),
+        Command::Label(args) => label::run(args),
         Command::Calibrate(args) => calibrate::run(args, device),
         Command::Bench(args) => bench::run(args, device),
         Command::Serve(args) => serve::run(args),

@@ -151,6 +151,18 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
         }
         let path = args.config.as_ref().context("--config is needed without --resume")?;
         let mut config = read_config(path)?;
+        // A labelled set's path is relative to the config file's folder, or to the home
+        // folder after `~/`; the saved config names it in full, so that the run resumes from
+        // anywhere.
+        if let Some(labels) = &config.labels {
+            let folder = path.parent().unwrap_or(std::path::Path::new("."));
+            let full = match (labels.strip_prefix("~/"), std::env::var_os("HOME")) {
+                (Some(rest), Some(home)) => PathBuf::from(home).join(rest),
+                _ => folder.join(labels),
+            };
+            let full = full.canonicalize().with_context(|| format!("{}: labels: {}", path.display(), full.display()))?;
+            config.labels = Some(full.to_string_lossy().into_owned());
+        }
         if let Some(variant) = args.variant {
             config.variant = variant;
         }
@@ -166,8 +178,20 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
         };
         (config, state)
     };
+    let labels = match &config.labels {
+        Some(path) => {
+            let read = crate::label::read_labels(std::path::Path::new(path))?;
+            let (teacher, heuristic) = read.set.mean_rates();
+            eprintln!(
+                "imitating {path}: {} instances, the teacher's ATCR {teacher:.2}%, the greedy heuristic's {heuristic:.2}%",
+                read.set.len()
+            );
+            Some(read.set)
+        }
+        None => None,
+    };
     let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
-    let state = c2t::train::train(&config, state, &device, &mut folder)?;
+    let state = c2t::train::train(&config, state, labels.as_ref(), &device, &mut folder)?;
     eprintln!("trained {} epochs; the model is {}", state.epoch, args.out.join("model.c2t").display());
     Ok(())
 }

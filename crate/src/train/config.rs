@@ -10,6 +10,8 @@ use crate::model::decode::{TeacherOrder, TeacherScoring};
 use crate::model::{PolicyConfig, Variant};
 
 use super::{DataSampler, DataSpec, OneOf, Span, TrainError};
+#[cfg(doc)]
+use super::LabelSet;
 
 /// A training configuration, read from TOML. Every field has a default
 /// ([`TrainConfig::default`], the paper's budget), so a config names only what differs.
@@ -55,6 +57,13 @@ pub struct TrainConfig {
     /// teacher improves whenever the t-test accepts the policy. The teacher's rounds are
     /// its own picks in its own order. Default: none, the search solver teaches.
     pub teacher_beam: Option<Beam>,
+    /// A labelled set ([`LabelSet`], made by `c2t label`) as the imitation teacher: the
+    /// imitation epochs' batches are the set's instances with their stored plans, walked
+    /// pass after pass in a shuffled order, instead of instances drawn from `data` and
+    /// searched anew. The set's batch size must be `batch_size`. A path (`c2t train` reads
+    /// it relative to the config file's folder, or to the home folder after `~/`); the
+    /// caller reads the file. Default: none.
+    pub labels: Option<String>,
     /// How a teacher's round is scored in the imitation epochs: `trace`, its pairs in UAV
     /// order (the default, and what the shipped imitation models were trained with), or
     /// `policy`, in the order the network prefers, so that the loss is the probability of
@@ -162,6 +171,7 @@ impl Default for TrainConfig {
             teacher_iterations: 200,
             teacher_start: TeacherStart::default(),
             teacher_beam: None,
+            labels: None,
             teacher_order: TeacherOrder::default(),
             teacher_scoring: TeacherScoring::default(),
             baseline: BaselineKind::default(),
@@ -231,8 +241,22 @@ impl TrainConfig {
                     .into(),
             ));
         }
-        if config.imitation_epochs > 0 && config.teacher_iterations == 0 {
+        let searching_teacher = config.teacher_beam.is_none() && config.labels.is_none();
+        if config.imitation_epochs > 0 && searching_teacher && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
+        }
+        if config.labels.is_some() {
+            if config.imitation_epochs == 0 {
+                return Err(TrainError::Config(
+                    "labels: the labelled set teaches the imitation epochs, and imitation_epochs is 0".into(),
+                ));
+            }
+            if config.teacher_beam.is_some() || config.teacher_start != TeacherStart::Greedy {
+                return Err(TrainError::Config(
+                    "labels: the labelled set is the teacher; teacher_beam and teacher_start name other teachers"
+                        .into(),
+                ));
+            }
         }
         if !(0.0..1.0).contains(&config.average_decay) {
             return Err(TrainError::Config(format!(

@@ -9,7 +9,7 @@ use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
 
-use super::{completion_rates, TeacherStart, TrainConfig, TrainError};
+use super::{completion_rates, Label, TeacherStart, TrainConfig, TrainError};
 
 /// The REINFORCE loss: minus the mean of each episode's advantage times its
 /// log-probability (the advantages are constants, so no gradient flows through them).
@@ -44,12 +44,14 @@ pub(super) struct Networks<'a> {
 /// The imitation loss of a batch: the mean negative log-probability of the teacher's
 /// plans (the search from the greedy heuristic's or the policy's greedy plan, seeded per
 /// batch; under `policy-prefix` only the rounds after the policy's kept ones; or the
-/// baseline's beam search under `teacher_beam`). Also returns the teacher's and the
-/// starting plans' completion rates (the baseline's greedy plans under `teacher_beam`).
+/// baseline's beam search under `teacher_beam`; or the labelled set's plans when the
+/// instances come with `labels`). Also returns the teacher's and the starting plans'
+/// completion rates (the baseline's greedy plans under `teacher_beam`).
 pub(super) fn imitation_loss(
     config: &TrainConfig,
     networks: &Networks<'_>,
     instances: &[Instance],
+    labels: Option<&[Label]>,
     offset: usize,
     batch_seed: u64,
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
@@ -59,6 +61,20 @@ pub(super) fn imitation_loss(
     }
     let options = EnvOptions::default();
     let refs: Vec<&Instance> = instances.iter().collect();
+    if let Some(labels) = labels {
+        let mut traces = Vec::with_capacity(instances.len());
+        for (instance, label) in instances.iter().zip(labels) {
+            traces.push(crate::mdp::replay(instance, &label.plan(instance), options).map_err(DecodeError::from)?.trace());
+        }
+        let unscored = vec![0; instances.len()];
+        let teaching = Teaching { unscored: &unscored, order: config.teacher_order, scoring: config.teacher_scoring };
+        let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
+        return Ok((
+            log_probs.neg().mean(),
+            labels.iter().map(|l| l.teacher).collect(),
+            labels.iter().map(|l| l.heuristic).collect(),
+        ));
+    }
     let starts: Vec<crate::policy::Rollout> = match config.teacher_start {
         TeacherStart::Greedy => instances
             .iter()

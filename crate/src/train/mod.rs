@@ -21,6 +21,7 @@
 //!
 //! - [`config`]: the configuration and its checks;
 //! - [`data`]: the data mix and the batches drawn from it;
+//! - [`labels`]: labelled sets, instances solved once by the search, for imitation;
 //! - `step`: one optimizer step over data-parallel workers;
 //! - [`loss`]: the REINFORCE and imitation losses;
 //! - [`checkpoint`]: saving and restoring a run;
@@ -30,6 +31,7 @@ pub mod calibrate;
 pub mod checkpoint;
 pub mod config;
 pub mod data;
+pub mod labels;
 pub mod loss;
 mod step;
 
@@ -37,6 +39,7 @@ pub use calibrate::*;
 pub use checkpoint::*;
 pub use config::*;
 pub use data::*;
+pub use labels::*;
 pub use loss::*;
 use step::*;
 
@@ -278,14 +281,33 @@ pub fn initial_state_from(
     })
 }
 
-/// Runs the epochs from `state.epoch` to `config.epochs`.
+/// Runs the epochs from `state.epoch` to `config.epochs`. `labels` is the labelled set the
+/// config names (`labels`), read by the caller; none when it names none.
 pub fn train(
     config: &TrainConfig,
     mut state: TrainState,
+    labels: Option<&LabelSet>,
     device: &Device,
     observer: &mut dyn TrainObserver,
 ) -> Result<TrainState, TrainError> {
     let policy_config = config.policy_config()?;
+    let labels = match (&config.labels, labels) {
+        (None, _) => None,
+        (Some(path), None) => return Err(TrainError::Config(format!("labels: the labelled set {path} was not given"))),
+        (Some(path), Some(set)) => {
+            set.header.check()?;
+            if set.is_empty() {
+                return Err(TrainError::Config(format!("labels: {path} holds no complete batch")));
+            }
+            if set.header.batch_size != config.batch_size {
+                return Err(TrainError::Config(format!(
+                    "labels: {path} was labelled in batches of {}, and batch_size is {}",
+                    set.header.batch_size, config.batch_size
+                )));
+            }
+            Some(set)
+        }
+    };
     let training = device.clone().autodiff();
     let inference = device.clone().without_autodiff();
     let validation = validation_set(config)?;
@@ -299,13 +321,21 @@ pub fn train(
         let (mut sampled_sum, mut baseline_sum, mut loss_sum, mut norm_sum, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
         let imitation = epoch <= config.imitation_epochs;
         for batch in 0..batches {
-            let instances = training_batch(config, epoch, batch)?;
+            let labelled = match labels {
+                Some(set) if imitation => Some(&set.batches[set.batch_for(config.seed, batches, epoch, batch)]),
+                _ => None,
+            };
+            let instances = match (labels, labelled) {
+                (Some(set), Some(batch_labels)) => set.header.batch(batch_labels[0].batch)?,
+                _ => training_batch(config, epoch, batch)?,
+            };
             let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);
             let step = BatchStep {
                 config,
                 policy_config: &policy_config,
                 baseline: &state.baseline,
                 imitation,
+                labelled: labelled.map(|l| l.as_slice()),
                 batch_seed,
                 training: &training,
                 inference: &inference,

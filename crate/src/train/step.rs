@@ -13,8 +13,8 @@ use crate::symmetry::transformed;
 
 use super::loss::Networks;
 use super::{
-    completion_rates, imitation_loss, reinforce_loss, shared_advantages, BaselineKind, EnvironmentKind, TrainConfig,
-    TrainError,
+    completion_rates, imitation_loss, reinforce_loss, shared_advantages, BaselineKind, EnvironmentKind, Label,
+    TrainConfig, TrainError,
 };
 
 /// Sums the squared gradients of every float parameter.
@@ -39,6 +39,8 @@ pub(super) struct BatchStep<'a> {
     pub(super) policy_config: &'a PolicyConfig,
     pub(super) baseline: &'a PolicyNetwork,
     pub(super) imitation: bool,
+    /// The batch's labels when a labelled set teaches the imitation epochs.
+    pub(super) labelled: Option<&'a [Label]>,
     pub(super) batch_seed: u64,
     pub(super) training: &'a Device,
     pub(super) inference: &'a Device,
@@ -119,7 +121,8 @@ impl BatchStep<'_> {
                 training: self.training,
                 inference: self.inference,
             };
-            imitation_loss(self.config, &networks, instances, offset, self.batch_seed)?
+            let labelled = self.labelled.map(|l| &l[offset..offset + instances.len()]);
+            imitation_loss(self.config, &networks, instances, labelled, offset, self.batch_seed)?
         } else {
             match self.config.baseline {
                 BaselineKind::GreedyRollout => self.greedy_rollout_loss(policy, instances, offset)?,

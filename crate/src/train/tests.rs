@@ -350,7 +350,7 @@ fn reinforce_learns_a_learnable_family_with_either_baseline() {
         // The initial state's baseline is the untrained network, validated greedily.
         let untrained = 100.0 * state.baseline_validation.iter().sum::<f64>() / state.baseline_validation.len() as f64;
         let mut recorder = Recorder(Vec::new());
-        train(&config, state, &device, &mut recorder).unwrap();
+        train(&config, state, None, &device, &mut recorder).unwrap();
         let best = recorder.0.iter().copied().fold(f64::NEG_INFINITY, f64::max);
         assert!(
             best >= untrained + LEARNING_MARGIN,
@@ -438,7 +438,7 @@ depth = 7
         let config = TrainConfig::from_toml(&text(scale)).unwrap();
         let state = initial(&config, &device);
         assert!(channel_spread(&state.policy) < 1e-6);
-        let state = train(&config, state, &device, &mut Recorder(Vec::new())).unwrap();
+        let state = train(&config, state, None, &device, &mut Recorder(Vec::new())).unwrap();
         spreads.push(channel_spread(&state.policy));
     }
     assert!(spreads[0] < 0.01, "the paper's logits moved {:.4}", spreads[0]);
