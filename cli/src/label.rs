@@ -61,7 +61,8 @@ pub fn run(args: LabelArgs) -> Result<()> {
             );
         }
         // An interrupted batch is dropped and labelled again.
-        let file = std::fs::OpenOptions::new().write(true).open(&args.out).with_context(|| args.out.display().to_string())?;
+        let file =
+            std::fs::OpenOptions::new().write(true).open(&args.out).with_context(|| args.out.display().to_string())?;
         file.set_len(read.complete_len as u64).with_context(|| args.out.display().to_string())?;
         read.set.batches.len()
     } else {
@@ -74,7 +75,9 @@ pub fn run(args: LabelArgs) -> Result<()> {
     for batch in done..batches {
         let labels = header.label_batch(batch, args.threads)?;
         let text: String = labels.iter().map(|l| l.to_line()).collect();
-        file.write_all(text.as_bytes()).and_then(|()| file.sync_data()).with_context(|| args.out.display().to_string())?;
+        file.write_all(text.as_bytes())
+            .and_then(|()| file.sync_data())
+            .with_context(|| args.out.display().to_string())?;
         let made = (batch + 1 - done) as f64;
         let left = started.elapsed().as_secs_f64() / made * (batches - batch - 1) as f64;
         eprint!("\rlabelled batch {}/{batches} | done in {left:.0}s   ", batch + 1);

@@ -160,7 +160,8 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
                 (Some(rest), Some(home)) => PathBuf::from(home).join(rest),
                 _ => folder.join(labels),
             };
-            let full = full.canonicalize().with_context(|| format!("{}: labels: {}", path.display(), full.display()))?;
+            let full =
+                full.canonicalize().with_context(|| format!("{}: labels: {}", path.display(), full.display()))?;
             config.labels = Some(full.to_string_lossy().into_owned());
         }
         if let Some(variant) = args.variant {

@@ -573,3 +573,58 @@ fn training_decodes_on_the_device_when_asked() {
         TrainConfig::from_toml(&CONFIG.replace("seed = 3", "seed = 3\nenvironment = \"gpu\"")).unwrap_err().to_string();
     assert!(bad.contains("environment") || bad.contains("unknown variant"), "{bad}");
 }
+
+fn c2t(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_c2t")).args(args).output().unwrap()
+}
+
+/// `c2t label` cut short (in the middle of a line) and run again writes the same set as a
+/// run that was never interrupted; a set made with other settings is refused, not
+/// overwritten; and `c2t train` finds a config's set relative to the config file, saves
+/// its full path, and imitates it.
+#[test]
+fn a_labelled_set_resumes_after_an_interruption_and_teaches_a_run() {
+    let dir = scratch("labels");
+    let config = dir.join("config.toml");
+    std::fs::write(&config, CONFIG).unwrap();
+    let label = |out: &Path, iterations: &str| {
+        c2t(&[
+            "label",
+            "--config",
+            config.to_str().unwrap(),
+            "--instances",
+            "20",
+            "--iterations",
+            iterations,
+            "--threads",
+            "2",
+            "--out",
+            out.to_str().unwrap(),
+        ])
+    };
+    let whole = dir.join("whole.jsonl");
+    let output = label(&whole, "20");
+    assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+    assert!(String::from_utf8_lossy(&output.stderr).contains("24 instances in 3 batches"));
+    let text = std::fs::read_to_string(&whole).unwrap();
+    let broken = dir.join("broken.jsonl");
+    std::fs::write(&broken, &text[..text.len() * 3 / 5]).unwrap();
+    assert!(label(&broken, "20").status.success());
+    assert_eq!(std::fs::read_to_string(&broken).unwrap(), text);
+
+    let output = label(&broken, "30");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("was labelled with another data mix"));
+    assert_eq!(std::fs::read_to_string(&broken).unwrap(), text);
+
+    let taught =
+        CONFIG.replace("teacher_iterations = 20", "labels = \"whole.jsonl\"").replace("epochs = 4", "epochs = 2");
+    let taught_config = dir.join("taught.toml");
+    std::fs::write(&taught_config, taught).unwrap();
+    let out = dir.join("run");
+    assert!(train(&out, &taught_config, false).wait().unwrap().success());
+    let saved = TrainConfig::from_toml(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
+    assert_eq!(saved.labels, Some(whole.canonicalize().unwrap().to_string_lossy().into_owned()));
+    let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
+    assert!(metrics.lines().next().unwrap().contains("\"phase\":\"imitation\""), "{metrics}");
+}

@@ -9,9 +9,9 @@ use crate::beam::Beam;
 use crate::model::decode::{TeacherOrder, TeacherScoring};
 use crate::model::{PolicyConfig, Variant};
 
-use super::{DataSampler, DataSpec, OneOf, Span, TrainError};
 #[cfg(doc)]
 use super::LabelSet;
+use super::{DataSampler, DataSpec, OneOf, Span, TrainError};
 
 /// A training configuration, read from TOML. Every field has a default
 /// ([`TrainConfig::default`], the paper's budget), so a config names only what differs.

@@ -127,7 +127,13 @@ impl LabelHeader {
             }
             let total = instance.total_reward();
             let rate = |reward: f64| if total > 0.0 { reward / total } else { 0.0 };
-            Ok(Label { batch, index, routes: plan.routes, teacher: rate(report.metrics.reward), heuristic: rate(start.reward) })
+            Ok(Label {
+                batch,
+                index,
+                routes: plan.routes,
+                teacher: rate(report.metrics.reward),
+                heuristic: rate(start.reward),
+            })
         };
         let share = instances.len().div_ceil(threads.max(1)).max(1);
         let parts: Vec<Result<Vec<Label>, TrainError>> = std::thread::scope(|scope| {
@@ -178,10 +184,8 @@ impl LabelSet {
     pub fn read(text: &str) -> Result<ReadLabels, LabelError> {
         let mut lines = text.split_inclusive('\n');
         let first = lines.next().ok_or(LabelError::Empty)?;
-        let header: LabelHeader = serde_json::from_str(first).map_err(|e| LabelError::Line {
-            line: 1,
-            message: format!("not a labelled set's header ({e})"),
-        })?;
+        let header: LabelHeader = serde_json::from_str(first)
+            .map_err(|e| LabelError::Line { line: 1, message: format!("not a labelled set's header ({e})") })?;
         if header.batch_size == 0 {
             return Err(LabelError::Line { line: 1, message: "batch_size must be at least 1".into() });
         }

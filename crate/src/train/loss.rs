@@ -64,7 +64,8 @@ pub(super) fn imitation_loss(
     if let Some(labels) = labels {
         let mut traces = Vec::with_capacity(instances.len());
         for (instance, label) in instances.iter().zip(labels) {
-            traces.push(crate::mdp::replay(instance, &label.plan(instance), options).map_err(DecodeError::from)?.trace());
+            traces
+                .push(crate::mdp::replay(instance, &label.plan(instance), options).map_err(DecodeError::from)?.trace());
         }
         let unscored = vec![0; instances.len()];
         let teaching = Teaching { unscored: &unscored, order: config.teacher_order, scoring: config.teacher_scoring };

@@ -40,7 +40,7 @@ fn imitation(
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
     let training = device.clone().autodiff();
     let networks = Networks { policy, baseline, config: policy_config, training: &training, inference: device };
-    imitation_loss(config, &networks, instances, 0, 9)
+    imitation_loss(config, &networks, instances, None, 0, 9)
 }
 
 const CONFIG: &str = r#"
@@ -102,12 +102,23 @@ fn data_parallel_workers_sum_their_shares_exactly() {
     let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
     let instances = training_batch(&config, 1, 0).unwrap();
     let shared = TrainConfig { baseline: BaselineKind::Shared, shared_views: 3, ..config.clone() };
-    for (imitation, config) in [(true, &config), (false, &config), (false, &shared)] {
+    // The labelled set's first batch, as its own instances.
+    let (header, batches, _) = labelled(1);
+    let labels = &batches[0];
+    let labelled_instances = header.batch(0).unwrap();
+    for (imitation, config, labelled) in [
+        (true, &config, None),
+        (true, &config, Some(labels.as_slice())),
+        (false, &config, None),
+        (false, &shared, None),
+    ] {
+        let instances = if labelled.is_some() { labelled_instances.clone() } else { instances.clone() };
         let step = BatchStep {
             config,
             policy_config: &policy_config,
             baseline: &state.baseline,
             imitation,
+            labelled,
             batch_seed: 77,
             training: &training,
             inference: &inference,
@@ -207,6 +218,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
         policy_config: &policy_config,
         baseline: &state.baseline,
         imitation: false,
+        labelled: None,
         batch_seed: 11,
         training: &training,
         inference: &inference,
@@ -563,4 +575,112 @@ fn shared_advantages_sum_to_zero_within_each_instance() {
     }
     assert!((advantages[0] + 0.2).abs() < 1e-12 && (advantages[2] - 0.2).abs() < 1e-12);
     assert!(advantages[3..6].iter().all(|a| a.abs() < 1e-12), "equal rewards have no advantage");
+}
+
+/// Two label batches of CONFIG's mix at 10 iterations, and the set's text.
+fn labelled(threads: usize) -> (LabelHeader, Vec<Vec<Label>>, String) {
+    let header = LabelHeader::for_config(&TrainConfig::from_toml(CONFIG).unwrap(), 10);
+    let batches: Vec<Vec<Label>> = (0..2).map(|b| header.label_batch(b, threads).unwrap()).collect();
+    let text = header.to_line() + &batches.iter().flatten().map(Label::to_line).collect::<String>();
+    (header, batches, text)
+}
+
+/// A labelled set reads back as written, whatever the threads that made it; each label is
+/// the search's valid plan for its regenerated instance, never below the greedy
+/// heuristic's, with its completion rate; an interrupted batch is left out, and a label out
+/// of place or a broken line is named by its line.
+#[test]
+fn a_labelled_set_reads_back_with_valid_plans_and_leaves_out_an_interrupted_batch() {
+    let (header, batches, text) = labelled(1);
+    assert_eq!(labelled(3).2, text, "the labels do not depend on the threads");
+    let read = LabelSet::read(&text).unwrap();
+    assert_eq!(read.set.batches, batches);
+    assert_eq!((read.complete_len, read.set.len()), (text.len(), 12));
+    for (b, labels) in batches.iter().enumerate() {
+        let instances = header.batch(b).unwrap();
+        assert_eq!(instances, header.batch(b).unwrap());
+        for (instance, label) in instances.iter().zip(labels) {
+            let report = crate::validate::validate(instance, &label.plan(instance));
+            assert!(report.is_valid(), "{:?}", report.violations);
+            assert!((label.teacher * 100.0 - report.metrics.atcr).abs() < 1e-9);
+            assert!(label.teacher >= label.heuristic);
+        }
+    }
+    let first_batch = header.to_line().len() + batches[0].iter().map(|l| l.to_line().len()).sum::<usize>();
+    // Cut within a line, and after a whole line of the second batch.
+    for cut in [text.len() - 5, first_batch + batches[1][0].to_line().len()] {
+        let read = LabelSet::read(&text[..cut]).unwrap();
+        assert_eq!((read.set.batches.len(), read.complete_len), (1, first_batch));
+    }
+    let mut lines: Vec<&str> = text.split_inclusive('\n').collect();
+    lines.swap(2, 3);
+    let err = LabelSet::read(&lines.concat()).unwrap_err().to_string();
+    assert!(err.starts_with("line 3: label of batch 0 instance 2 where batch 0 instance 1 was due"), "{err}");
+    let err = LabelSet::read(&text.replacen("\"routes\"", "\"roots\"", 1)).unwrap_err().to_string();
+    assert!(err.starts_with("line 2: not a label"), "{err}");
+    assert_eq!(LabelSet::read(""), Err(LabelError::Empty));
+    assert!(LabelSet::read("{}\n").unwrap_err().to_string().starts_with("line 1: not a labelled set's header"));
+}
+
+/// The epochs walk the labelled set pass after pass, every batch once per pass.
+#[test]
+fn the_epochs_walk_every_label_batch_once_per_pass() {
+    let (header, _, _) = labelled(1);
+    let set = LabelSet { header, batches: vec![Vec::new(); 5] };
+    // Three passes of five batches over epochs of two batches.
+    let walked: Vec<usize> = (0..15).map(|i| set.batch_for(3, 2, 1 + i / 2, i % 2)).collect();
+    for pass in walked.chunks(5) {
+        let mut sorted = pass.to_vec();
+        sorted.sort_unstable();
+        assert_eq!(sorted, vec![0, 1, 2, 3, 4], "{walked:?}");
+    }
+    assert_ne!(walked[..5], walked[5..10], "each pass has an order of its own");
+}
+
+/// With `labels`, the imitation epochs learn the set's stored plans: the rates the loss
+/// reports are the labels', the run is deterministic, and a missing set, a set of another
+/// batch size and a config that cannot use it are refused with what is wrong.
+#[test]
+fn imitation_from_a_labelled_set_learns_its_plans() {
+    let (header, batches, _) = labelled(1);
+    let set = LabelSet { header, batches };
+    let text = CONFIG.replace(
+        "workers = 2",
+        "labels = \"set.jsonl\"\nepochs = 2\nimitation_epochs = 2\ninstances_per_epoch = 6\nvalidation_instances = 6",
+    );
+    let config = TrainConfig::from_toml(&text).unwrap();
+    let device = Device::flex();
+    let run = || {
+        let mut recorder = Recorder(Vec::new());
+        let state = train(&config, initial(&config, &device), Some(&set), &device, &mut recorder).unwrap();
+        (state.history, recorder.0)
+    };
+    let (history, validation) = run();
+    assert_eq!((history, validation.clone()), run());
+    assert_eq!(validation.len(), 2);
+    // Epoch 1 and 2 each imitate one of the two batches, in the first pass's order.
+    let (teacher, heuristic) = set.mean_rates();
+    let (h, _) = run();
+    let mean_teacher = (h[0].train_atcr + h[1].train_atcr) / 2.0;
+    let mean_heuristic = (h[0].baseline_train_atcr + h[1].baseline_train_atcr) / 2.0;
+    assert!((mean_teacher - teacher).abs() < 1e-9 && (mean_heuristic - heuristic).abs() < 1e-9);
+    assert!(h.iter().all(|r| r.phase == Phase::Imitation && r.mean_loss > 0.0));
+
+    let err = train(&config, initial(&config, &device), None, &device, &mut Recorder(Vec::new())).err().unwrap();
+    assert!(err.to_string().contains("the labelled set set.jsonl was not given"), "{err}");
+    let other = TrainConfig::from_toml(&text.replace("batch_size = 6", "batch_size = 3")).unwrap();
+    let err = train(&other, initial(&other, &device), Some(&set), &device, &mut Recorder(Vec::new())).err().unwrap();
+    assert!(err.to_string().contains("was labelled in batches of 6, and batch_size is 3"), "{err}");
+    for (change, says) in [
+        ("imitation_epochs = 2", "imitation_epochs is 0"),
+        ("imitation_epochs = 2\nteacher_beam = \"2x2\"", "teacher_beam and teacher_start name other teachers"),
+    ] {
+        let replaced = if change.contains("beam") {
+            text.replace("imitation_epochs = 2", change)
+        } else {
+            text.replace(change, "")
+        };
+        let err = TrainConfig::from_toml(&replaced).unwrap_err().to_string();
+        assert!(err.contains(says), "{change}: {err}");
+    }
 }
