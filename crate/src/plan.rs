@@ -38,6 +38,14 @@ pub struct RoundTrace {
     pub uavs: Vec<UavSnapshot>,
 }
 
+/// A joint action as a set: its `(uav, node)` pairs sorted, so that the same action chosen
+/// in two orders compares equal.
+pub fn action_set(pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
+    let mut set = pairs.to_vec();
+    set.sort_unstable();
+    set
+}
+
 /// A UAV as it stands after a round.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UavSnapshot {

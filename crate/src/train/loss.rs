@@ -4,6 +4,7 @@ use burn::prelude::*;
 
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
+use crate::plan::action_set;
 use crate::model::decode::{beam_search, DecodeError, Decoding, Teaching};
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::rng::{derive_seed, Rng};
@@ -142,16 +143,11 @@ fn beam_imitation_loss(
     let mut weights = Vec::with_capacity(instances.len());
     for (instance, greedy) in instances.iter().zip(&greedy) {
         let trace = beam_search(baseline, policy_config, instance, options, beam, inference)?.trace;
-        let as_set = |pairs: &[(usize, usize)]| {
-            let mut pairs = pairs.to_vec();
-            pairs.sort_unstable();
-            pairs
-        };
         let shared = trace
             .rounds
             .iter()
             .zip(&greedy.trace.rounds)
-            .take_while(|(a, b)| as_set(&a.assignments) == as_set(&b.assignments))
+            .take_while(|(a, b)| action_set(&a.assignments) == action_set(&b.assignments))
             .count();
         weights.push(if trace.reward > greedy.reward { 1.0f32 } else { 0.0 });
         unscored.push(shared);

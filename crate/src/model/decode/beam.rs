@@ -147,8 +147,7 @@ async fn expand<'i>(
                 break;
             }
             let action = greedy_completion(logits, feasible, first, nodes);
-            let mut set = action.clone();
-            set.sort_unstable();
+            let set = crate::plan::action_set(&action);
             if !sets.contains(&set) {
                 sets.push(set);
                 actions.push(action);
