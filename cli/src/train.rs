@@ -163,6 +163,9 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
             let full =
                 full.canonicalize().with_context(|| format!("{}: labels: {}", path.display(), full.display()))?;
             config.labels = Some(full.to_string_lossy().into_owned());
+            if config.label_instances.is_none() {
+                config.label_instances = Some(crate::label::read_labels(&full)?.set.len());
+            }
         }
         if let Some(variant) = args.variant {
             config.variant = variant;
@@ -181,13 +184,17 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
     };
     let labels = match &config.labels {
         Some(path) => {
-            let read = crate::label::read_labels(std::path::Path::new(path))?;
-            let (teacher, heuristic) = read.set.mean_rates();
+            let set = crate::label::read_labels(std::path::Path::new(path))?.set;
+            let set = set
+                .first(config.label_instances.unwrap_or(set.len()))
+                .map_err(anyhow::Error::msg)
+                .with_context(|| format!("labels: {path}"))?;
+            let (teacher, heuristic) = set.mean_rates();
             eprintln!(
                 "imitating {path}: {} instances, the teacher's ATCR {teacher:.2}%, the greedy heuristic's {heuristic:.2}%",
-                read.set.len()
+                set.len()
             );
-            Some(read.set)
+            Some(set)
         }
         None => None,
     };

@@ -625,6 +625,17 @@ fn a_labelled_set_resumes_after_an_interruption_and_teaches_a_run() {
     assert!(train(&out, &taught_config, false).wait().unwrap().success());
     let saved = TrainConfig::from_toml(&std::fs::read_to_string(out.join("config.toml")).unwrap()).unwrap();
     assert_eq!(saved.labels, Some(whole.canonicalize().unwrap().to_string_lossy().into_owned()));
+    assert_eq!(saved.label_instances, Some(24), "the run records the set it walks");
     let metrics = std::fs::read_to_string(out.join("metrics.jsonl")).unwrap();
     assert!(metrics.lines().next().unwrap().contains("\"phase\":\"imitation\""), "{metrics}");
+    // Asked for more than the set holds, a run says so.
+    let more = std::fs::read_to_string(&taught_config)
+        .unwrap()
+        .replace("labels = \"whole.jsonl\"", "labels = \"whole.jsonl\"\nlabel_instances = 32");
+    std::fs::write(&taught_config, more).unwrap();
+    let output =
+        c2t(&["train", "--config", taught_config.to_str().unwrap(), "--out", dir.join("more").to_str().unwrap()]);
+    assert!(!output.status.success());
+    let says = String::from_utf8_lossy(&output.stderr);
+    assert!(says.contains("32 instances are not whole batches of 8 that the set holds (it holds 3"), "{says}");
 }

@@ -64,6 +64,10 @@ pub struct TrainConfig {
     /// it relative to the config file's folder, or to the home folder after `~/`); the
     /// caller reads the file. Default: none.
     pub labels: Option<String>,
+    /// How many of the labelled set's instances the run imitates: its first ones, in whole
+    /// batches. `c2t train` records what the set holds when a run starts, so that a run
+    /// resumed after the set has grown walks the same set. Default: all of them.
+    pub label_instances: Option<usize>,
     /// How a teacher's round is scored in the imitation epochs: `trace`, its pairs in UAV
     /// order (the default, and what the shipped imitation models were trained with), or
     /// `policy`, in the order the network prefers, so that the loss is the probability of
@@ -172,6 +176,7 @@ impl Default for TrainConfig {
             teacher_start: TeacherStart::default(),
             teacher_beam: None,
             labels: None,
+            label_instances: None,
             teacher_order: TeacherOrder::default(),
             teacher_scoring: TeacherScoring::default(),
             baseline: BaselineKind::default(),

@@ -221,6 +221,20 @@ impl LabelSet {
         Ok(ReadLabels { set: LabelSet { header, batches }, complete_len })
     }
 
+    /// The set of its first `instances` instances, which must be whole batches it holds.
+    pub fn first(&self, instances: usize) -> Result<LabelSet, String> {
+        let size = self.header.batch_size;
+        if instances == 0 || instances % size != 0 || instances > self.len() {
+            return Err(format!(
+                "{instances} instances are not whole batches of {size} that the set holds (it holds {} complete \
+                 batches, {} instances)",
+                self.batches.len(),
+                self.len()
+            ));
+        }
+        Ok(LabelSet { header: self.header.clone(), batches: self.batches[..instances / size].to_vec() })
+    }
+
     /// Labelled instances.
     pub fn len(&self) -> usize {
         self.batches.len() * self.header.batch_size

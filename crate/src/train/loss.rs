@@ -4,9 +4,9 @@ use burn::prelude::*;
 
 use crate::instance::Instance;
 use crate::mdp::EnvOptions;
-use crate::plan::action_set;
 use crate::model::decode::{beam_search, DecodeError, Decoding, Teaching};
 use crate::model::{PolicyConfig, PolicyNetwork};
+use crate::plan::action_set;
 use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
 

@@ -294,20 +294,22 @@ pub fn train(
     let labels = match (&config.labels, labels) {
         (None, _) => None,
         (Some(path), None) => return Err(TrainError::Config(format!("labels: the labelled set {path} was not given"))),
-        (Some(path), Some(set)) => {
-            set.header.check()?;
-            if set.is_empty() {
-                return Err(TrainError::Config(format!("labels: {path} holds no complete batch")));
-            }
-            if set.header.batch_size != config.batch_size {
-                return Err(TrainError::Config(format!(
-                    "labels: {path} was labelled in batches of {}, and batch_size is {}",
-                    set.header.batch_size, config.batch_size
-                )));
-            }
-            Some(set)
-        }
+        (Some(path), Some(set)) => Some(
+            set.first(config.label_instances.unwrap_or(set.len()))
+                .map_err(|e| TrainError::Config(format!("labels: {path}: {e}")))?,
+        ),
     };
+    if let Some(set) = &labels {
+        set.header.check()?;
+        if set.header.batch_size != config.batch_size {
+            return Err(TrainError::Config(format!(
+                "labels: {} was labelled in batches of {}, and batch_size is {}",
+                config.labels.as_deref().unwrap_or_default(),
+                set.header.batch_size,
+                config.batch_size
+            )));
+        }
+    }
     let training = device.clone().autodiff();
     let inference = device.clone().without_autodiff();
     let validation = validation_set(config)?;
@@ -321,11 +323,11 @@ pub fn train(
         let (mut sampled_sum, mut baseline_sum, mut loss_sum, mut norm_sum, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
         let imitation = epoch <= config.imitation_epochs;
         for batch in 0..batches {
-            let labelled = match labels {
+            let labelled = match &labels {
                 Some(set) if imitation => Some(&set.batches[set.batch_for(config.seed, batches, epoch, batch)]),
                 _ => None,
             };
-            let instances = match (labels, labelled) {
+            let instances = match (&labels, labelled) {
                 (Some(set), Some(batch_labels)) => set.header.batch(batch_labels[0].batch)?,
                 _ => training_batch(config, epoch, batch)?,
             };

@@ -596,6 +596,10 @@ fn a_labelled_set_reads_back_with_valid_plans_and_leaves_out_an_interrupted_batc
     let read = LabelSet::read(&text).unwrap();
     assert_eq!(read.set.batches, batches);
     assert_eq!((read.complete_len, read.set.len()), (text.len(), 12));
+    assert_eq!(read.set.first(6).unwrap().batches, batches[..1]);
+    for wrong in [0, 5, 18] {
+        assert!(read.set.first(wrong).unwrap_err().contains("are not whole batches of 6"), "{wrong}");
+    }
     for (b, labels) in batches.iter().enumerate() {
         let instances = header.batch(b).unwrap();
         assert_eq!(instances, header.batch(b).unwrap());
