@@ -106,7 +106,7 @@ fn shapes_follow_the_paper() {
 }
 
 #[test]
-fn every_decoded_plan_is_valid_for_every_variant_and_selection() {
+fn every_decoded_plan_is_valid_for_every_variant_and_selection_scored_or_not() {
     let batch = instances(6, 15, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
     for variant in Variant::ALL {
@@ -121,8 +121,20 @@ fn every_decoded_plan_is_valid_for_every_variant_and_selection() {
                     assert!(report.is_valid(), "{variant:?} {selection:?}: {:?}", report.violations);
                     assert_eq!(report.metrics.reward, rollout.reward);
                 }
-                let log_probs: Vec<f32> = decoded.log_probs.try_into_vec_as().unwrap();
+                let log_probs: Vec<f32> = decoded.log_probs.clone().try_into_vec_as().unwrap();
                 assert!(log_probs.iter().all(|p| p.is_finite() && *p <= 1e-4), "{log_probs:?}");
+                // Unscored, the same plans, and no log-probabilities.
+                let unscored = Decoding::new(&network, &config, &device())
+                    .env(options)
+                    .selection(selection)
+                    .scored(false)
+                    .run(&refs)
+                    .unwrap();
+                let plans =
+                    |d: &c2t::model::decode::Decoded| d.rollouts.iter().map(|r| r.plan.clone()).collect::<Vec<_>>();
+                assert_eq!(plans(&unscored), plans(&decoded), "{variant:?} {selection:?}");
+                let zeros: Vec<f32> = unscored.log_probs.try_into_vec_as().unwrap();
+                assert!(zeros.iter().all(|&p| p == 0.0), "{zeros:?}");
             }
         }
     }

@@ -90,7 +90,7 @@ pub(super) fn imitation_loss(
         // decoding with them completed about 10 points fewer tasks than the calibrated
         // policy, and the teacher would have corrected episodes the policy never plays.
         TeacherStart::Policy | TeacherStart::PolicyPrefix => {
-            Decoding::new(policy, policy_config, training).env(options).run(&refs)?.rollouts
+            Decoding::new(policy, policy_config, training).env(options).scored(false).run(&refs)?.rollouts
         }
     };
     let mut teachers = Vec::with_capacity(instances.len());
@@ -137,7 +137,7 @@ fn beam_imitation_loss(
     let Networks { policy, baseline, config: policy_config, training, inference } = *networks;
     let options = EnvOptions::default();
     let refs: Vec<&Instance> = instances.iter().collect();
-    let greedy = Decoding::new(baseline, policy_config, inference).env(options).run(&refs)?.rollouts;
+    let greedy = Decoding::new(baseline, policy_config, inference).env(options).scored(false).run(&refs)?.rollouts;
     let mut traces = Vec::with_capacity(instances.len());
     let mut unscored = Vec::with_capacity(instances.len());
     let mut weights = Vec::with_capacity(instances.len());

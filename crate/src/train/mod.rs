@@ -190,7 +190,7 @@ pub fn greedy_rates(
     let mut rates = Vec::with_capacity(instances.len());
     for part in instances.chunks(chunk.max(1)) {
         let refs: Vec<&Instance> = part.iter().collect();
-        let decoded = Decoding::new(network, config, device).run(&refs)?;
+        let decoded = Decoding::new(network, config, device).scored(false).run(&refs)?;
         rates.extend(completion_rates(part, decoded.rollouts.iter().map(|r| r.reward)));
     }
     Ok(rates)

@@ -136,17 +136,18 @@ impl BatchStep<'_> {
     }
 
     /// Decodes a batch in the configured environment: the core's MDP, or the MDP on the
-    /// device's tensors.
+    /// device's tensors (which always scores the episodes).
     pub(super) fn decode(
         &self,
         network: &PolicyNetwork,
         instances: &[&Instance],
         selection: Selection,
+        scored: bool,
         device: &Device,
     ) -> Result<Decoded, TrainError> {
         Ok(match self.config.environment {
             EnvironmentKind::Core => {
-                Decoding::new(network, self.policy_config, device).selection(selection).run(instances)?
+                Decoding::new(network, self.policy_config, device).selection(selection).scored(scored).run(instances)?
             }
             EnvironmentKind::Device => decode_on_device(network, self.policy_config, instances, selection, device)?,
         })
@@ -163,8 +164,8 @@ impl BatchStep<'_> {
     ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let refs: Vec<&Instance> = instances.iter().collect();
         let sampling = Selection::Sample(derive_seed(self.batch_seed, offset as u64));
-        let sampled = self.decode(policy, &refs, sampling, self.training)?;
-        let greedy = self.decode(self.baseline, &refs, Selection::Greedy, self.inference)?;
+        let sampled = self.decode(policy, &refs, sampling, true, self.training)?;
+        let greedy = self.decode(self.baseline, &refs, Selection::Greedy, false, self.inference)?;
         let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
         let rb = completion_rates(instances, greedy.rollouts.iter().map(|x| x.reward));
         let advantages: Vec<f64> = r.iter().zip(&rb).map(|(a, b)| a - b).collect();
@@ -185,7 +186,7 @@ impl BatchStep<'_> {
             instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
         let sampling = Selection::Sample(derive_seed(self.batch_seed, offset as u64));
-        let sampled = self.decode(policy, &refs, sampling, self.training)?;
+        let sampled = self.decode(policy, &refs, sampling, true, self.training)?;
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
         let advantages = shared_advantages(&rates, views_per);
         let best = rates.chunks(views_per).map(|g| g.iter().copied().fold(f64::NEG_INFINITY, f64::max)).collect();

@@ -255,7 +255,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
 
     for sign in [1.0, -1.0] {
         let one = &views[..1];
-        let single = step.decode(&state.policy, &[&one[0]], Selection::Sample(5), &training).unwrap();
+        let single = step.decode(&state.policy, &[&one[0]], Selection::Sample(5), true, &training).unwrap();
         let before = episode_log_probs(&state.policy, &policy_config, one, &single.rollouts, &training)[0];
         let loss = reinforce_loss(&[sign], single.log_probs, &training);
         let grads = GradientsParams::from_grads(loss.backward(), &state.policy);

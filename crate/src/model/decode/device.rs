@@ -11,7 +11,7 @@ use crate::model::tensor_env::TensorEnv;
 use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::policy::Rollout;
 
-use super::{allocate, apply_picks, assignment, batch_shape, block_on, DecodeError, Decoded, Reads, Selection};
+use super::{allocate, apply_picks, assignment, batch_shape, block_on, Choice, DecodeError, Decoded, Reads, Selection};
 
 /// Decodes a batch with the environment on the device ([`TensorEnv`]) instead of the
 /// core's MDP, blocking until done; see [`decode_on_device_async`].
@@ -59,7 +59,8 @@ pub async fn decode_on_device_async(
             round,
         };
         let outputs = network.round(&encoded, inputs);
-        let picked = allocate(outputs.logits, feasible, selection, None, &mut noise, false);
+        let picked =
+            allocate(outputs.logits, feasible, Choice { selection, forced: None, scored: true }, &mut noise, false);
         log_probs = log_probs.add(picked.log_prob);
         env.step(assignment(picked.choices.clone(), uavs, nodes));
         picks.push(picked.choices);

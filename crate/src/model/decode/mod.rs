@@ -74,7 +74,8 @@ pub struct Decoded {
     /// One episode per instance, in batch order.
     pub rollouts: Vec<Rollout>,
     /// The log-probability of each episode's whole sequence of picks, `[batch]` (tracked by
-    /// autodiff on an autodiff device).
+    /// autodiff on an autodiff device); zeros when the decoding was not scored
+    /// ([`Decoding::scored`]).
     pub log_probs: Tensor<1>,
     /// What the network did on the batch's first instance, when asked for.
     pub inspection: Option<Inspection>,
@@ -95,11 +96,13 @@ pub struct Decoding<'a> {
     env: EnvOptions,
     selection: Selection,
     inspect: bool,
+    scored: bool,
 }
 
 impl<'a> Decoding<'a> {
     pub fn new(network: &'a PolicyNetwork, config: &'a PolicyConfig, device: &'a Device) -> Self {
-        Self { network, config, device, env: EnvOptions::default(), selection: Selection::Greedy, inspect: false }
+        let env = EnvOptions::default();
+        Self { network, config, device, env, selection: Selection::Greedy, inspect: false, scored: true }
     }
 
     /// What the UAVs know: full information (the default) or a perception radius.
@@ -117,6 +120,13 @@ impl<'a> Decoding<'a> {
         Self { inspect, ..self }
     }
 
+    /// Whether the episodes' log-probabilities are computed (the default). Decoding for the
+    /// plans alone skips them: the picks are the same, and each pick saves a log-softmax
+    /// over every pair of the team.
+    pub fn scored(self, scored: bool) -> Self {
+        Self { scored, ..self }
+    }
+
     /// Decodes a batch, blocking until done. Not for a browser's WebGPU device, whose reads
     /// complete only when the page's event loop runs: use [`Decoding::run_async`] there.
     pub fn run(&self, instances: &[&Instance]) -> Result<Decoded, DecodeError> {
@@ -125,7 +135,7 @@ impl<'a> Decoding<'a> {
 
     /// Decodes a batch.
     pub async fn run_async(&self, instances: &[&Instance]) -> Result<Decoded, DecodeError> {
-        let picker = Picker::Policy(self.selection);
+        let picker = Picker::Policy(self.selection, self.scored);
         decode_with(self.network, self.config, instances, self.env, picker, self.inspect, self.device, &mut || ()).await
     }
 }
@@ -146,7 +156,7 @@ pub(crate) fn decode_observed(
         config,
         instances,
         EnvOptions::default(),
-        Picker::Policy(selection),
+        Picker::Policy(selection, false),
         false,
         device,
         after_round,
@@ -198,8 +208,9 @@ fn assignment(choices: Tensor<2, Int>, uavs: usize, nodes: usize) -> Tensor<2, I
 /// How the pairs of each round are chosen.
 #[derive(Clone, Copy)]
 enum Picker<'a> {
-    /// By the network, greedily or by sampling.
-    Policy(Selection),
+    /// By the network, greedily or by sampling, with the picks' log-probabilities when
+    /// scored.
+    Policy(Selection, bool),
     /// As the teacher did: `teacher[b][r]` holds round `r + 1`'s `(uav, node)` pairs of
     /// instance `b`, scored in the given order from round `unscored[b] + 1` on.
     Teacher(&'a [Vec<Vec<(usize, usize)>>], &'a [usize], TeacherOrder),
@@ -276,12 +287,13 @@ async fn decode_from(
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded, inputs);
         after_round();
-        let (selection, forced, replayed) = match picker {
-            Picker::Policy(selection) => (selection, None, None),
+        let (selection, scored, forced, replayed) = match picker {
+            Picker::Policy(selection, scored) => (selection, scored, None, None),
             Picker::Teacher(teacher, unscored, order) => {
                 let replayed: Vec<bool> = (0..batch).map(|b| round <= unscored.get(b).copied().unwrap_or(0)).collect();
                 (
                     Selection::Greedy,
+                    true,
                     Some((teacher_choices(teacher, &envs, round, uavs, nodes)?, order)),
                     replayed.contains(&true).then_some(replayed),
                 )
@@ -290,7 +302,13 @@ async fn decode_from(
         let forced_tensor =
             forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
         let forced = forced.map(|(choices, _)| choices);
-        let picked = allocate(outputs.logits, feasible, selection, forced_tensor, &mut noise, inspect);
+        let picked = allocate(
+            outputs.logits,
+            feasible,
+            Choice { selection, forced: forced_tensor, scored },
+            &mut noise,
+            inspect,
+        );
         // Filled rather than multiplied by zero, so that a replayed pick the network finds
         // impossible (-inf) cannot turn the sum into NaN.
         log_probs = log_probs.add(match replayed {
@@ -370,16 +388,16 @@ struct Picked {
 ///
 /// # Shapes
 /// - logits, feasible: `[batch, uavs, nodes]`
-/// - forced: a teacher's picks, see [`Forced`]
+/// - choice: how the pairs are picked, see [`Choice`]
 /// - noise: the generator of [`Selection::Sample`], seeded from it on first use
 fn allocate(
     logits: Tensor<3>,
     feasible: Tensor<3, Bool>,
-    selection: Selection,
-    forced: Option<Forced>,
+    choice: Choice,
     noise: &mut Option<Rng>,
     inspect: bool,
 ) -> Picked {
+    let Choice { selection, forced, scored } = choice;
     let [batch, uavs, nodes] = logits.dims();
     let device = logits.device();
     let flat_logits = logits.reshape([batch, uavs * nodes]);
@@ -396,7 +414,9 @@ fn allocate(
         let open_flat = open.clone().reshape([batch, uavs * nodes]);
         let any = open_flat.clone().any_dim(1);
         let masked = flat_logits.clone().mask_fill(open_flat.clone().bool_not(), MASKED);
-        let log_p = log_softmax(masked.clone(), 1);
+        // Unscored, a pick's log-probability is left at zero: its pair is the arg-max of the
+        // masked logits (with noise when sampling) either way.
+        let log_p = if scored { log_softmax(masked.clone(), 1) } else { Tensor::zeros([batch, 1], &device) };
         if inspect {
             first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
         }
@@ -428,10 +448,13 @@ fn allocate(
                         masked.detach().add(gumbel).argmax(1)
                     }
                 };
-                (index.clone(), log_p.gather(1, index), any)
+                let log_p = if scored { log_p.gather(1, index.clone()) } else { log_p };
+                (index, log_p, any)
             }
         };
-        log_prob = log_prob.add(log_p.mul(any.clone().float()));
+        if scored {
+            log_prob = log_prob.add(log_p.mul(any.clone().float()));
+        }
         let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
         let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
         let row = one_hot(uav, uavs).reshape([batch, uavs, 1]).repeat_dim(2, nodes);
@@ -440,6 +463,15 @@ fn allocate(
         choices.push(index.mask_fill(any.bool_not(), -1));
     }
     Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
+}
+
+/// How [`allocate`] picks a round's pairs.
+struct Choice {
+    selection: Selection,
+    /// A teacher's picks to follow instead; always scored.
+    forced: Option<Forced>,
+    /// Whether the picks' log-probabilities are computed.
+    scored: bool,
 }
 
 /// A teacher's picks for one round, as [`allocate`] follows them.

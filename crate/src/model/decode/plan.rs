@@ -85,7 +85,12 @@ pub async fn plan_async(
     let views: Vec<Instance> =
         if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
     let view_refs: Vec<&Instance> = views.iter().collect();
-    let greedy = Decoding::new(network, config, device).env(env_options).inspect(inspect).run_async(&view_refs).await?;
+    let greedy = Decoding::new(network, config, device)
+        .env(env_options)
+        .inspect(inspect)
+        .scored(false)
+        .run_async(&view_refs)
+        .await?;
     let inspection = greedy.inspection;
     let mut candidates: Vec<(PlanSource, Rollout)> = greedy
         .rollouts
@@ -99,8 +104,12 @@ pub async fn plan_async(
         // In chunks, so that the attention tensors stay within a WebGPU buffer's limits.
         for (c, chunk) in repeated.chunks(SAMPLE_CHUNK).enumerate() {
             let selection = Selection::Sample(derive_seed(options.seed, c as u64));
-            let sampled =
-                Decoding::new(network, config, device).env(env_options).selection(selection).run_async(chunk).await?;
+            let sampled = Decoding::new(network, config, device)
+                .env(env_options)
+                .selection(selection)
+                .scored(false)
+                .run_async(chunk)
+                .await?;
             candidates.extend(sampled.rollouts.into_iter().enumerate().map(|(i, r)| {
                 let i = c * SAMPLE_CHUNK + i;
                 (PlanSource::Sample { k: i / options.samples, index: i % options.samples }, r)

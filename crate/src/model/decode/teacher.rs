@@ -11,7 +11,7 @@ use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::plan::Trace;
 
 use super::{
-    allocate, apply_picks, batch_shape, block_on, decode_with, DecodeError, Decoding, Forced, Picker, Selection,
+    allocate, apply_picks, batch_shape, block_on, decode_with, Choice, DecodeError, Decoding, Forced, Picker, Selection,
 };
 
 /// How the pairs of a teacher's round are put in order when its plan is scored.
@@ -174,7 +174,13 @@ pub(super) fn teacher_scores_at_once(
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded.repeat_each(k), inputs);
         let forced = Forced::new(&choices, order, [batch * k, uavs, nodes], device);
-        let picked = allocate(outputs.logits, feasible, Selection::Greedy, Some(forced), &mut None, false);
+        let picked = allocate(
+            outputs.logits,
+            feasible,
+            Choice { selection: Selection::Greedy, forced: Some(forced), scored: true },
+            &mut None,
+            false,
+        );
         // Filled rather than multiplied by zero, as in decode_with.
         let replayed = Tensor::<1, Bool>::from_data(TensorData::new(replayed, [batch * k]), device);
         log_probs =
