@@ -185,8 +185,9 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
     let labels = match &config.labels {
         Some(path) => {
             let set = crate::label::read_labels(std::path::Path::new(path))?.set;
+            let wanted = config.label_instances.unwrap_or(set.len());
             let set = set
-                .first(config.label_instances.unwrap_or(set.len()))
+                .first(wanted)
                 .map_err(anyhow::Error::msg)
                 .with_context(|| format!("labels: {path}"))?;
             let (teacher, heuristic) = set.mean_rates();

@@ -221,8 +221,9 @@ impl LabelSet {
         Ok(ReadLabels { set: LabelSet { header, batches }, complete_len })
     }
 
-    /// The set of its first `instances` instances, which must be whole batches it holds.
-    pub fn first(&self, instances: usize) -> Result<LabelSet, String> {
+    /// How many batches its first `instances` instances fill, which must be whole batches it
+    /// holds.
+    pub fn batches_of(&self, instances: usize) -> Result<usize, String> {
         let size = self.header.batch_size;
         if instances == 0 || instances % size != 0 || instances > self.len() {
             return Err(format!(
@@ -232,7 +233,14 @@ impl LabelSet {
                 self.len()
             ));
         }
-        Ok(LabelSet { header: self.header.clone(), batches: self.batches[..instances / size].to_vec() })
+        Ok(instances / size)
+    }
+
+    /// The set of its first `instances` instances, which must be whole batches it holds.
+    pub fn first(mut self, instances: usize) -> Result<LabelSet, String> {
+        let batches = self.batches_of(instances)?;
+        self.batches.truncate(batches);
+        Ok(self)
     }
 
     /// Labelled instances.
@@ -252,11 +260,10 @@ impl LabelSet {
         (sum(|l| l.teacher), sum(|l| l.heuristic))
     }
 
-    /// The label batch that batch `batch` of epoch `epoch` (from 1) imitates: the epochs'
-    /// batches walk the set pass after pass, each pass in an order of its own drawn from
-    /// `seed`, so that every batch is used once per pass.
-    pub fn batch_for(&self, seed: u64, batches_per_epoch: usize, epoch: usize, batch: usize) -> usize {
-        let count = self.batches.len();
+    /// The label batch that batch `batch` of epoch `epoch` (from 1) imitates, of the set's
+    /// first `count` batches: the epochs' batches walk them pass after pass, each pass in an
+    /// order of its own drawn from `seed`, so that every batch is used once per pass.
+    pub fn batch_for(count: usize, seed: u64, batches_per_epoch: usize, epoch: usize, batch: usize) -> usize {
         let position = (epoch.saturating_sub(1) * batches_per_epoch + batch) as u64;
         let pass = position / count as u64;
         let mut order: Vec<usize> = (0..count).collect();

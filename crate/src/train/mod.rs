@@ -294,12 +294,14 @@ pub fn train(
     let labels = match (&config.labels, labels) {
         (None, _) => None,
         (Some(path), None) => return Err(TrainError::Config(format!("labels: the labelled set {path} was not given"))),
-        (Some(path), Some(set)) => Some(
-            set.first(config.label_instances.unwrap_or(set.len()))
-                .map_err(|e| TrainError::Config(format!("labels: {path}: {e}")))?,
-        ),
+        (Some(path), Some(set)) => {
+            let count = set
+                .batches_of(config.label_instances.unwrap_or(set.len()))
+                .map_err(|e| TrainError::Config(format!("labels: {path}: {e}")))?;
+            Some((set, count))
+        }
     };
-    if let Some(set) = &labels {
+    if let Some((set, _)) = labels {
         set.header.check()?;
         if set.header.batch_size != config.batch_size {
             return Err(TrainError::Config(format!(
@@ -323,12 +325,14 @@ pub fn train(
         let (mut sampled_sum, mut baseline_sum, mut loss_sum, mut norm_sum, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
         let imitation = epoch <= config.imitation_epochs;
         for batch in 0..batches {
-            let labelled = match &labels {
-                Some(set) if imitation => Some(&set.batches[set.batch_for(config.seed, batches, epoch, batch)]),
+            let labelled = match labels {
+                Some((set, count)) if imitation => {
+                    Some(&set.batches[LabelSet::batch_for(count, config.seed, batches, epoch, batch)])
+                }
                 _ => None,
             };
-            let instances = match (&labels, labelled) {
-                (Some(set), Some(batch_labels)) => set.header.batch(batch_labels[0].batch)?,
+            let instances = match (labels, labelled) {
+                (Some((set, _)), Some(batch_labels)) => set.header.batch(batch_labels[0].batch)?,
                 _ => training_batch(config, epoch, batch)?,
             };
             let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);

@@ -596,9 +596,9 @@ fn a_labelled_set_reads_back_with_valid_plans_and_leaves_out_an_interrupted_batc
     let read = LabelSet::read(&text).unwrap();
     assert_eq!(read.set.batches, batches);
     assert_eq!((read.complete_len, read.set.len()), (text.len(), 12));
-    assert_eq!(read.set.first(6).unwrap().batches, batches[..1]);
+    assert_eq!(read.set.clone().first(6).unwrap().batches, batches[..1]);
     for wrong in [0, 5, 18] {
-        assert!(read.set.first(wrong).unwrap_err().contains("are not whole batches of 6"), "{wrong}");
+        assert!(read.set.batches_of(wrong).unwrap_err().contains("are not whole batches of 6"), "{wrong}");
     }
     for (b, labels) in batches.iter().enumerate() {
         let instances = header.batch(b).unwrap();
@@ -629,10 +629,8 @@ fn a_labelled_set_reads_back_with_valid_plans_and_leaves_out_an_interrupted_batc
 /// The epochs walk the labelled set pass after pass, every batch once per pass.
 #[test]
 fn the_epochs_walk_every_label_batch_once_per_pass() {
-    let (header, _, _) = labelled(1);
-    let set = LabelSet { header, batches: vec![Vec::new(); 5] };
     // Three passes of five batches over epochs of two batches.
-    let walked: Vec<usize> = (0..15).map(|i| set.batch_for(3, 2, 1 + i / 2, i % 2)).collect();
+    let walked: Vec<usize> = (0..15).map(|i| LabelSet::batch_for(5, 3, 2, 1 + i / 2, i % 2)).collect();
     for pass in walked.chunks(5) {
         let mut sorted = pass.to_vec();
         sorted.sort_unstable();
