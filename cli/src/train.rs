@@ -186,10 +186,7 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
         Some(path) => {
             let set = crate::label::read_labels(std::path::Path::new(path))?.set;
             let wanted = config.label_instances.unwrap_or(set.len());
-            let set = set
-                .first(wanted)
-                .map_err(anyhow::Error::msg)
-                .with_context(|| format!("labels: {path}"))?;
+            let set = set.first(wanted).map_err(anyhow::Error::msg).with_context(|| format!("labels: {path}"))?;
             let (teacher, heuristic) = set.mean_rates();
             eprintln!(
                 "imitating {path}: {} instances, the teacher's ATCR {teacher:.2}%, the greedy heuristic's {heuristic:.2}%",
