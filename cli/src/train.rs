@@ -123,6 +123,8 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
     std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
     let device = open_device(device)?;
     let checkpoint = args.out.join("checkpoint.c2tckpt");
+    // A new run reads its labelled set once, to record how many instances it walks.
+    let mut started_set = None;
     let (config, state) = if args.resume {
         let bytes = std::fs::read(&checkpoint).with_context(|| checkpoint.display().to_string())?;
         let (saved, state) = c2t::train::restore(&bytes, &device).with_context(|| checkpoint.display().to_string())?;
@@ -163,9 +165,9 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
             let full =
                 full.canonicalize().with_context(|| format!("{}: labels: {}", path.display(), full.display()))?;
             config.labels = Some(full.to_string_lossy().into_owned());
-            if config.label_instances.is_none() {
-                config.label_instances = Some(crate::label::read_labels(&full)?.set.len());
-            }
+            let set = crate::label::read_labels(&full)?.set;
+            config.label_instances = config.label_instances.or(Some(set.len()));
+            started_set = Some(set);
         }
         if let Some(variant) = args.variant {
             config.variant = variant;
@@ -184,7 +186,10 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
     };
     let labels = match &config.labels {
         Some(path) => {
-            let set = crate::label::read_labels(std::path::Path::new(path))?.set;
+            let set = match started_set {
+                Some(set) => set,
+                None => crate::label::read_labels(std::path::Path::new(path))?.set,
+            };
             let wanted = config.label_instances.unwrap_or(set.len());
             let set = set.first(wanted).map_err(anyhow::Error::msg).with_context(|| format!("labels: {path}"))?;
             let (teacher, heuristic) = set.mean_rates();

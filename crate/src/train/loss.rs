@@ -6,7 +6,7 @@ use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::decode::{beam_search, DecodeError, Decoding, Teaching};
 use crate::model::{PolicyConfig, PolicyNetwork};
-use crate::plan::action_set;
+use crate::plan::{action_set, Plan};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
 
@@ -62,21 +62,44 @@ pub(super) fn imitation_loss(
     }
     let options = EnvOptions::default();
     let refs: Vec<&Instance> = instances.iter().collect();
-    if let Some(labels) = labels {
-        let mut traces = Vec::with_capacity(instances.len());
-        for (instance, label) in instances.iter().zip(labels) {
-            traces
-                .push(crate::mdp::replay(instance, &label.plan(instance), options).map_err(DecodeError::from)?.trace());
-        }
-        let unscored = vec![0; instances.len()];
-        let teaching = Teaching { unscored: &unscored, order: config.teacher_order, scoring: config.teacher_scoring };
-        let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
-        return Ok((
-            log_probs.neg().mean(),
-            labels.iter().map(|l| l.teacher).collect(),
-            labels.iter().map(|l| l.heuristic).collect(),
-        ));
+    let Teachers { plans: teachers, kept_rounds, start_rates } = match labels {
+        Some(labels) => Teachers {
+            plans: instances.iter().zip(labels).map(|(instance, label)| label.plan(instance)).collect(),
+            kept_rounds: vec![0; instances.len()],
+            start_rates: labels.iter().map(|l| l.heuristic).collect(),
+        },
+        None => search_teachers(config, networks, instances, offset, batch_seed)?,
+    };
+    let mut traces = Vec::with_capacity(instances.len());
+    for (instance, plan) in instances.iter().zip(&teachers) {
+        traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
+    let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
+    let teaching = Teaching { unscored: &kept_rounds, order: config.teacher_order, scoring: config.teacher_scoring };
+    let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
+    Ok((log_probs.neg().mean(), completion_rates(instances, teacher_rewards.into_iter()), start_rates))
+}
+
+/// A batch's teacher plans, one per instance.
+struct Teachers {
+    plans: Vec<Plan>,
+    /// The rounds of each plan's start that it keeps as they are, only replayed.
+    kept_rounds: Vec<usize>,
+    /// The completion rate of each plan's start.
+    start_rates: Vec<f64>,
+}
+
+/// The search solver's teacher plans for a batch, seeded per instance, from the greedy
+/// heuristic's or the policy's plans (under `policy-prefix`, after some of its rounds).
+fn search_teachers(
+    config: &TrainConfig,
+    networks: &Networks<'_>,
+    instances: &[Instance],
+    offset: usize,
+    batch_seed: u64,
+) -> Result<Teachers, TrainError> {
+    let Networks { policy, config: policy_config, training, .. } = *networks;
+    let options = EnvOptions::default();
     let starts: Vec<crate::policy::Rollout> = match config.teacher_start {
         TeacherStart::Greedy => instances
             .iter()
@@ -90,11 +113,11 @@ pub(super) fn imitation_loss(
         // decoding with them completed about 10 points fewer tasks than the calibrated
         // policy, and the teacher would have corrected episodes the policy never plays.
         TeacherStart::Policy | TeacherStart::PolicyPrefix => {
+            let refs: Vec<&Instance> = instances.iter().collect();
             Decoding::new(policy, policy_config, training).env(options).scored(false).run(&refs)?.rollouts
         }
     };
     let mut teachers = Vec::with_capacity(instances.len());
-    let mut greedy_rewards = Vec::with_capacity(instances.len());
     let mut kept_rounds = Vec::with_capacity(instances.len());
     for (i, (instance, start)) in instances.iter().zip(&starts).enumerate() {
         let seed = derive_seed(batch_seed, (offset + i) as u64);
@@ -105,21 +128,10 @@ pub(super) fn imitation_loss(
             TeacherStart::Greedy | TeacherStart::Policy => 0,
         };
         teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
-        greedy_rewards.push(start.reward);
         kept_rounds.push(kept);
     }
-    let mut traces = Vec::with_capacity(instances.len());
-    for (instance, plan) in instances.iter().zip(&teachers) {
-        traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
-    }
-    let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
-    let teaching = Teaching { unscored: &kept_rounds, order: config.teacher_order, scoring: config.teacher_scoring };
-    let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
-    Ok((
-        log_probs.neg().mean(),
-        completion_rates(instances, teacher_rewards.into_iter()),
-        completion_rates(instances, greedy_rewards.into_iter()),
-    ))
+    let start_rates = completion_rates(instances, starts.iter().map(|s| s.reward));
+    Ok(Teachers { plans: teachers, kept_rounds, start_rates })
 }
 
 /// The imitation loss with the baseline's beam search as the teacher, on the instances

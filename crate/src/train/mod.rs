@@ -295,23 +295,19 @@ pub fn train(
         (None, _) => None,
         (Some(path), None) => return Err(TrainError::Config(format!("labels: the labelled set {path} was not given"))),
         (Some(path), Some(set)) => {
+            set.header.check()?;
+            if set.header.batch_size != config.batch_size {
+                return Err(TrainError::Config(format!(
+                    "labels: {path} was labelled in batches of {}, and batch_size is {}",
+                    set.header.batch_size, config.batch_size
+                )));
+            }
             let count = set
                 .batches_of(config.label_instances.unwrap_or(set.len()))
                 .map_err(|e| TrainError::Config(format!("labels: {path}: {e}")))?;
             Some((set, count))
         }
     };
-    if let Some((set, _)) = labels {
-        set.header.check()?;
-        if set.header.batch_size != config.batch_size {
-            return Err(TrainError::Config(format!(
-                "labels: {} was labelled in batches of {}, and batch_size is {}",
-                config.labels.as_deref().unwrap_or_default(),
-                set.header.batch_size,
-                config.batch_size
-            )));
-        }
-    }
     let training = device.clone().autodiff();
     let inference = device.clone().without_autodiff();
     let validation = validation_set(config)?;
