@@ -445,6 +445,79 @@ fn a_teacher_plan_is_scored_like_the_decoding_that_made_it() {
     }
 }
 
+/// How many times a trace sends a UAV home while a task is open to it: feasible at the
+/// round's start and not taken by an earlier pick of the round.
+fn early_returns(instance: &Instance, trace: &c2t::Trace) -> usize {
+    let mut env = c2t::Env::new(instance, EnvOptions::default());
+    let mut early = 0;
+    for round in &trace.rounds {
+        let mask = env.mask();
+        for (i, &(u, j)) in round.assignments.iter().enumerate() {
+            let taken = |t: usize| round.assignments[..i].iter().any(|&(_, k)| k == t);
+            early += usize::from(j == c2t::BASE && (1..instance.num_nodes()).any(|t| mask.get(u, t) && !taken(t)));
+        }
+        env.step_pairs(&round.assignments).unwrap();
+    }
+    early
+}
+
+/// Under `return_when_stuck` no decoding sends a UAV home while a task is open to it:
+/// greedy or sampled, with the core's MDP or the device's, nor the beam search; the same
+/// network without the rule does. Imitation follows a teacher's early returns without
+/// scoring them, and the rule takes the base out of each scored pick's choices while a task
+/// is open, so a teacher scores higher under it in either order.
+#[test]
+fn under_return_when_stuck_no_uav_goes_home_while_a_task_is_open() {
+    let (config, network) = small(Variant::C2tJa);
+    let ruled = config.clone().with_return_when_stuck(Some(true));
+    let batch = instances(6, 16, 3);
+    let refs: Vec<&Instance> = batch.iter().collect();
+    let early = |rollouts: &[c2t::Rollout]| -> usize {
+        rollouts.iter().zip(&batch).map(|(r, instance)| early_returns(instance, &r.trace)).sum()
+    };
+    let plain = Decoding::new(&network, &config, &device()).run(&refs).unwrap().rollouts;
+    assert!(early(&plain) > 0, "the test network never goes home early without the rule");
+    for selection in [Selection::Greedy, Selection::Sample(3)] {
+        let core = Decoding::new(&network, &ruled, &device()).selection(selection).run(&refs).unwrap().rollouts;
+        let on_device = decode_on_device(&network, &ruled, &refs, selection, &device()).unwrap().rollouts;
+        assert_eq!(early(&core), 0, "{selection:?}");
+        assert_eq!(early(&on_device), 0, "{selection:?} on the device");
+        for (b, (a, d)) in core.iter().zip(&on_device).enumerate() {
+            assert_eq!(a.plan, d.plan, "instance {b}, {selection:?}");
+            assert!(validate(&batch[b], &a.plan).is_valid());
+        }
+    }
+    for instance in &batch[..2] {
+        let beam = Beam { width: 2, expansion: 3 };
+        let searched = beam_search(&network, &ruled, instance, EnvOptions::default(), beam, &device()).unwrap();
+        assert_eq!(early_returns(instance, &searched.trace), 0, "the beam search");
+    }
+    let traces: Vec<c2t::Trace> = plain.iter().map(|r| r.trace.clone()).collect();
+    for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
+        let score = |config: &PolicyConfig| {
+            Decoding::new(&network, config, &device())
+                .score_teachers(&refs, &traces, Teaching { order, ..Default::default() })
+                .unwrap()
+                .into_data()
+                .try_to_vec::<f32>()
+                .unwrap()
+        };
+        let (without, with) = (score(&config), score(&ruled));
+        for (b, trace) in traces.iter().enumerate() {
+            assert!(with[b].is_finite() && with[b] <= 0.0, "{order:?}, instance {b}: {}", with[b]);
+            assert!(
+                with[b] >= without[b] - 1e-4,
+                "{order:?}, instance {b}: {} under the rule, {}",
+                with[b],
+                without[b]
+            );
+            if early_returns(&batch[b], trace) > 0 {
+                assert!(with[b] > without[b] + 1e-3, "{order:?}, instance {b}: early returns scored");
+            }
+        }
+    }
+}
+
 /// Scored in the network's own order, a teacher's round is a set: listing its pairs in
 /// another order changes nothing, and its score is above that of the one order greedy
 /// decoding picked it in. In the trace's order, the order counts.

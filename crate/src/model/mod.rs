@@ -121,6 +121,18 @@ pub struct PolicyConfig {
     /// paper's logits. An option, so that model files from before it still load.
     #[config(default = "None")]
     pub distance_prior: Option<bool>,
+    /// Beyond the paper: `Some(true)` sends a UAV home only when no task is open to it. In
+    /// every pick of a round the base is closed to a UAV while some task is feasible for it
+    /// and not yet taken by a teammate's earlier pick; a teacher's pick that breaks the rule
+    /// is followed in imitation but not scored. A UAV home early completes nothing more,
+    /// and a search teacher sends UAVs home early whenever the tasks they could reach are
+    /// planned for others: a network imitating those returns learns to make them where no
+    /// one else takes the tasks (docs/TRAINING.md). A rule of decoding, not a weight, so a
+    /// trained model may be used either way. Default none, as `Some(false)`: the paper's
+    /// masks, where the base is always open. An option, so that model files from before it
+    /// still load.
+    #[config(default = "None")]
+    pub return_when_stuck: Option<bool>,
 }
 
 impl PolicyConfig {
@@ -153,6 +165,12 @@ impl PolicyConfig {
             }
         }
         Ok(())
+    }
+
+    /// Whether decoding sends a UAV home only when no task is open to it
+    /// ([`PolicyConfig::return_when_stuck`]).
+    pub fn returns_when_stuck(&self) -> bool {
+        self.return_when_stuck.unwrap_or(false)
     }
 
     /// Hops of the channels the encoder consumes, or `None` without CGA.

@@ -242,6 +242,8 @@ pub fn initial_state_from(
             // the starting network computes what the model computes.
             header.config.logit_scale = policy_config.logit_scale;
             network.encoder.set_logit_scale(policy_config.logit_scale.unwrap_or(1.0));
+            // The return rule is one of decoding, not of the weights.
+            header.config.return_when_stuck = policy_config.return_when_stuck;
             // A model without the distance prior may start a run that has one: the prior
             // starts from its initial weights on top of the model's logits.
             let wants_prior = policy_config.distance_prior.unwrap_or(false);

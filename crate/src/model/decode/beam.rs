@@ -57,7 +57,8 @@ pub async fn beam_search_async(
     let mut rollouts: Vec<Option<Rollout>> = vec![None];
     let mut best: Option<Rollout> = None;
     while !kept.is_empty() {
-        let children = expand(network, &kept, rollouts, beam.expansion, &encoding, device).await?;
+        let rule = config.returns_when_stuck();
+        let children = expand(network, &kept, rollouts, beam.expansion, rule, &encoding, device).await?;
         let finished = simulate(network, config, children, &encoding, beam.width * beam.expansion, device).await?;
         for (_, rollout) in &finished {
             if best.as_ref().is_none_or(|b| rollout.reward > b.reward) {
@@ -117,6 +118,7 @@ async fn expand<'i>(
     envs: &[Env<'i>],
     rollouts: Vec<Option<Rollout>>,
     expansion: usize,
+    return_when_stuck: bool,
     encoding: &Encoding<'_>,
     device: &Device,
 ) -> Result<Vec<(Env<'i>, Option<Rollout>)>, DecodeError> {
@@ -136,7 +138,8 @@ async fn expand<'i>(
         let at = b * uavs * nodes;
         let logits = &logits[at..at + uavs * nodes];
         let feasible = &data.feasible[at..at + uavs * nodes];
-        let mut firsts: Vec<usize> = (0..uavs * nodes).filter(|&k| feasible[k]).collect();
+        let mut firsts: Vec<usize> =
+            (0..uavs * nodes).filter(|&k| allowed(feasible, k, nodes, return_when_stuck)).collect();
         // Most probable first; equal logits in index order, as the device's arg-max picks.
         firsts.sort_by(|&a, &b| logits[b].total_cmp(&logits[a]));
         // Each joint action in pick order, and as a set to tell the distinct ones apart.
@@ -146,7 +149,7 @@ async fn expand<'i>(
             if actions.len() == expansion {
                 break;
             }
-            let action = greedy_completion(logits, feasible, first, nodes);
+            let action = greedy_completion(logits, feasible, first, nodes, return_when_stuck);
             let set = crate::plan::action_set(&action);
             if !sets.contains(&set) {
                 sets.push(set);
@@ -162,12 +165,28 @@ async fn expand<'i>(
     Ok(children)
 }
 
+/// Whether the decoder may pick pair `k` of the `open` ones: an open pair, and under
+/// `return_when_stuck` the base only for a UAV with no task open.
+///
+/// # Shapes
+/// - open: `[uavs * nodes]`, flat `u * nodes + j`
+fn allowed(open: &[bool], k: usize, nodes: usize, return_when_stuck: bool) -> bool {
+    let (u, j) = (k / nodes, k % nodes);
+    open[k] && !(return_when_stuck && j == BASE && open[u * nodes + 1..(u + 1) * nodes].contains(&true))
+}
+
 /// The round's joint action with `first` as its first pick and the rest picked greedily,
 /// as the decoder picks: each pick closes its UAV, and its task unless it is the base.
 ///
 /// # Shapes
 /// - logits, feasible: `[uavs * nodes]`, flat `u * nodes + j`
-fn greedy_completion(logits: &[f32], feasible: &[bool], first: usize, nodes: usize) -> Vec<(usize, usize)> {
+fn greedy_completion(
+    logits: &[f32],
+    feasible: &[bool],
+    first: usize,
+    nodes: usize,
+    return_when_stuck: bool,
+) -> Vec<(usize, usize)> {
     let mut open = feasible.to_vec();
     let mut action = Vec::new();
     let mut pick = Some(first);
@@ -180,10 +199,13 @@ fn greedy_completion(logits: &[f32], feasible: &[bool], first: usize, nodes: usi
                 row[j] = false;
             }
         }
-        pick = (0..open.len()).filter(|&k| open[k]).fold(None, |best: Option<usize>, k| match best {
-            Some(b) if logits[b] >= logits[k] => Some(b),
-            _ => Some(k),
-        });
+        pick = (0..open.len()).filter(|&k| allowed(&open, k, nodes, return_when_stuck)).fold(
+            None,
+            |best: Option<usize>, k| match best {
+                Some(b) if logits[b] >= logits[k] => Some(b),
+                _ => Some(k),
+            },
+        );
     }
     action
 }

@@ -59,8 +59,8 @@ pub async fn decode_on_device_async(
             round,
         };
         let outputs = network.round(&encoded, inputs);
-        let picked =
-            allocate(outputs.logits, feasible, Choice { selection, forced: None, scored: true }, &mut noise, false);
+        let choice = Choice { selection, forced: None, scored: true, return_when_stuck: config.returns_when_stuck() };
+        let picked = allocate(outputs.logits, feasible, choice, &mut noise, false);
         log_probs = log_probs.add(picked.log_prob);
         env.step(assignment(picked.choices.clone(), uavs, nodes));
         picks.push(picked.choices);

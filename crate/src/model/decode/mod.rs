@@ -305,7 +305,7 @@ async fn decode_from(
         let picked = allocate(
             outputs.logits,
             feasible,
-            Choice { selection, forced: forced_tensor, scored },
+            Choice { selection, forced: forced_tensor, scored, return_when_stuck: config.returns_when_stuck() },
             &mut noise,
             inspect,
         );
@@ -397,7 +397,7 @@ fn allocate(
     noise: &mut Option<Rng>,
     inspect: bool,
 ) -> Picked {
-    let Choice { selection, forced, scored } = choice;
+    let Choice { selection, forced, scored, return_when_stuck } = choice;
     let [batch, uavs, nodes] = logits.dims();
     let device = logits.device();
     let flat_logits = logits.reshape([batch, uavs * nodes]);
@@ -411,7 +411,10 @@ fn allocate(
         .repeat_dim(0, batch)
         .repeat_dim(1, uavs);
     for k in 0..uavs {
-        let open_flat = open.clone().reshape([batch, uavs * nodes]);
+        // The pairs this pick may take: under `return_when_stuck`, the base only for a UAV
+        // with no task open.
+        let allowed = if return_when_stuck { base_only_when_stuck(open.clone()) } else { open.clone() };
+        let open_flat = allowed.reshape([batch, uavs * nodes]);
         let any = open_flat.clone().any_dim(1);
         let masked = flat_logits.clone().mask_fill(open_flat.clone().bool_not(), MASKED);
         // Unscored, a pick's log-probability is left at zero: its pair is the arg-max of the
@@ -420,21 +423,32 @@ fn allocate(
         if inspect {
             first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
         }
-        let (index, log_p, any) = match &forced {
+        // A teacher's pick the rule does not allow (a UAV sent home while a task is open to
+        // it) is followed but not scored: `any` says whether a pick is made, `scored_pick`
+        // whether it counts.
+        let (index, log_p, any, scored_pick) = match &forced {
             Some(Forced::Sequence(forced)) => {
                 let index = forced.clone().slice([0..batch, k..k + 1]).clamp_min(0);
-                (index.clone(), log_p.gather(1, index), any)
+                let scored_pick = open_flat.clone().int().gather(1, index.clone()).equal_elem(1).bool_and(any.clone());
+                let any = open.clone().reshape([batch, uavs * nodes]).any_dim(1);
+                (index.clone(), log_p.gather(1, index), any, scored_pick)
             }
             Some(Forced::Set(teacher)) => {
                 // The pairs of the teacher's round still open: the pick is the network's
-                // favourite among them, and it scores the probability of all of them.
+                // favourite among those the rule allows, and it scores the probability of
+                // all of them; then the others, unscored.
                 let remaining = open_flat.bool_and(teacher.clone());
                 let closed = remaining.clone().bool_not();
-                let index = masked.detach().mask_fill(closed.clone(), MASKED).argmax(1);
+                let scored_pick = remaining.any_dim(1);
+                let unallowed = open.clone().reshape([batch, uavs * nodes]).bool_and(teacher.clone());
+                let any = unallowed.clone().any_dim(1);
+                let allowed_index = masked.detach().mask_fill(closed.clone(), MASKED).argmax(1);
+                let other_index = flat_logits.clone().detach().mask_fill(unallowed.bool_not(), MASKED).argmax(1);
+                let index = other_index.mask_where(scored_pick.clone(), allowed_index);
                 let candidates = log_p.mask_fill(closed, MASKED);
                 let top = candidates.clone().max_dim(1).detach();
                 let log_p_set = candidates.sub(top.clone()).exp().sum_dim(1).log().add(top);
-                (index, log_p_set, remaining.any_dim(1))
+                (index, log_p_set, any, scored_pick)
             }
             None => {
                 let index = match selection {
@@ -449,11 +463,13 @@ fn allocate(
                     }
                 };
                 let log_p = if scored { log_p.gather(1, index.clone()) } else { log_p };
-                (index, log_p, any)
+                (index, log_p, any.clone(), any)
             }
         };
         if scored {
-            log_prob = log_prob.add(log_p.mul(any.clone().float()));
+            // Filled rather than multiplied by zero: an unscored pick's log-probability may
+            // be that of a closed pair.
+            log_prob = log_prob.add(log_p.mask_fill(scored_pick.bool_not(), 0.0));
         }
         let uav = index.clone().div_scalar(nodes as i64).reshape([batch]);
         let node = index.clone().remainder_scalar(nodes as i64).reshape([batch]);
@@ -472,6 +488,21 @@ struct Choice {
     forced: Option<Forced>,
     /// Whether the picks' log-probabilities are computed.
     scored: bool,
+    /// Whether the base is closed to a UAV while a task is open to it
+    /// ([`PolicyConfig::return_when_stuck`]).
+    return_when_stuck: bool,
+}
+
+/// `open` with the base closed to every UAV that has a task open: the pairs a pick may
+/// take under [`PolicyConfig::return_when_stuck`].
+///
+/// # Shapes
+/// - open: `[batch, uavs, nodes]`, node 0 the base
+fn base_only_when_stuck(open: Tensor<3, Bool>) -> Tensor<3, Bool> {
+    let [batch, uavs, nodes] = open.dims();
+    let tasks = open.clone().slice([0..batch, 0..uavs, 1..nodes]);
+    let base = open.slice([0..batch, 0..uavs, 0..1]).bool_and(tasks.clone().any_dim(2).bool_not());
+    Tensor::cat(vec![base, tasks], 2)
 }
 
 /// A teacher's picks for one round, as [`allocate`] follows them.

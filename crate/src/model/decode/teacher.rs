@@ -177,7 +177,12 @@ pub(super) fn teacher_scores_at_once(
         let picked = allocate(
             outputs.logits,
             feasible,
-            Choice { selection: Selection::Greedy, forced: Some(forced), scored: true },
+            Choice {
+                selection: Selection::Greedy,
+                forced: Some(forced),
+                scored: true,
+                return_when_stuck: config.returns_when_stuck(),
+            },
             &mut None,
             false,
         );
@@ -237,7 +242,8 @@ mod tests {
 
     /// Teachers' rounds scored side by side, all in one chunk or one round per chunk, get
     /// the scores and the gradients of scoring them one after the other, in training with
-    /// the decoder's statistics frozen, for both teacher orders and with replayed rounds.
+    /// the decoder's statistics frozen, for both teacher orders, with replayed rounds, and
+    /// with and without `return_when_stuck`.
     #[test]
     pub(super) fn teacher_rounds_scored_side_by_side_match_round_by_round() {
         let device = Device::flex().autodiff();
@@ -256,44 +262,63 @@ mod tests {
             })
             .collect();
         let refs: Vec<&Instance> = instances.iter().collect();
-        let traces: Vec<Trace> =
+        // The greedy heuristic's plans, and the network's own, which send UAVs home early:
+        // under `return_when_stuck` those returns are followed but not scored.
+        let heuristic: Vec<Trace> =
             instances.iter().map(|i| rollout(i, EnvOptions::default(), &mut GreedyPolicy).unwrap().trace).collect();
-        let teacher = teacher_rounds(&traces);
+        let own: Vec<Trace> = Decoding::new(&network, &config, &device)
+            .scored(false)
+            .run(&refs)
+            .unwrap()
+            .rollouts
+            .into_iter()
+            .map(|r| r.trace)
+            .collect();
         let scores = |log_probs: Tensor<1>| {
             let values = log_probs.clone().into_data().try_to_vec::<f32>().unwrap();
             let grads = GradientsParams::from_grads(log_probs.sum().backward(), &network);
             (values, gradients(&network, &grads).concat())
         };
-        for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
-            for unscored in [vec![0, 0, 0], vec![1, 0, 2]] {
-                let picker = Picker::Teacher(&teacher, &unscored, order);
-                let one_by_one = scores(
-                    block_on(decode_with(
-                        &network,
-                        &config,
-                        &refs,
-                        EnvOptions::default(),
-                        picker,
-                        false,
-                        &device,
-                        &mut || (),
-                    ))
-                    .unwrap()
-                    .log_probs,
-                );
-                assert!(one_by_one.0.iter().all(|&x| x < 0.0) && !one_by_one.1.is_empty());
-                for elements in [1, usize::MAX / 2] {
-                    let at_once = scores(
-                        teacher_scores_at_once(&network, &config, &refs, &teacher, &unscored, order, elements, &device)
+        let plain = config.clone();
+        let ruled = config.clone().with_return_when_stuck(Some(true));
+        for (traces, config) in [(&heuristic, &plain), (&own, &plain), (&heuristic, &ruled), (&own, &ruled)] {
+            let teacher = teacher_rounds(traces);
+            for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
+                for unscored in [vec![0, 0, 0], vec![1, 0, 2]] {
+                    let picker = Picker::Teacher(&teacher, &unscored, order);
+                    let one_by_one = scores(
+                        block_on(decode_with(
+                            &network,
+                            config,
+                            &refs,
+                            EnvOptions::default(),
+                            picker,
+                            false,
+                            &device,
+                            &mut || (),
+                        ))
+                        .unwrap()
+                        .log_probs,
+                    );
+                    // The random network's own plan may send every UAV home at once: all its
+                    // picks are then replayed or unscored early returns, and it scores 0.
+                    assert!(one_by_one.0.iter().all(|&x| x <= 0.0) && !one_by_one.1.is_empty());
+                    assert!(std::ptr::eq(traces, &own) || one_by_one.0.iter().all(|&x| x < 0.0));
+                    for elements in [1, usize::MAX / 2] {
+                        let at_once = scores(
+                            teacher_scores_at_once(
+                                &network, config, &refs, &teacher, &unscored, order, elements, &device,
+                            )
                             .unwrap(),
-                    );
-                    assert!(
-                        close(&at_once.0, &one_by_one.0, 1e-5),
-                        "{order:?} {elements}: {:?} {:?}",
-                        at_once.0,
-                        one_by_one.0
-                    );
-                    assert!(close(&at_once.1, &one_by_one.1, 1e-3), "{order:?} {elements}: the gradients differ");
+                        );
+                        assert!(
+                            close(&at_once.0, &one_by_one.0, 1e-5),
+                            "{order:?} {elements}: {:?} {:?}",
+                            at_once.0,
+                            one_by_one.0
+                        );
+                        assert!(close(&at_once.1, &one_by_one.1, 1e-3), "{order:?} {elements}: the gradients differ");
+                    }
                 }
             }
         }
