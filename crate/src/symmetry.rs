@@ -6,12 +6,15 @@ use glam::DVec2;
 
 use crate::instance::{Instance, Task};
 
+/// How many symmetries the unit square has: [`symmetry`]'s `k` counts them modulo this.
+pub const SYMMETRIES: usize = 8;
+
 /// The 8 symmetries of the unit square (rotations and reflections about its centre); each
 /// preserves every distance, so a plan for a transformed instance is a plan for the
 /// original.
 pub fn symmetry(point: DVec2, k: usize) -> DVec2 {
     let (x, y) = (point.x, point.y);
-    let p = match k % 8 {
+    let p = match k % SYMMETRIES {
         0 => (x, y),
         1 => (1.0 - y, x),
         2 => (1.0 - x, 1.0 - y),

@@ -68,6 +68,12 @@ pub struct TrainConfig {
     /// batches. `c2t train` records what the set holds when a run starts, so that a run
     /// resumed after the set has grown walks the same set. Default: all of them.
     pub label_instances: Option<usize>,
+    /// Whether each labelled instance is imitated under one of the 8 symmetries of the
+    /// square (`crate::symmetry`), drawn afresh per instance and batch, instead of as it
+    /// was labelled. The symmetries keep every distance, so the stored plan stays the
+    /// teacher's plan, and a set walked many times is seen in up to 8 forms of each
+    /// instance. Default: false.
+    pub label_symmetries: bool,
     /// How a teacher's round is scored in the imitation epochs: `trace`, its pairs in UAV
     /// order (the default, and what the shipped imitation models were trained with), or
     /// `policy`, in the order the network prefers, so that the loss is the probability of
@@ -177,6 +183,7 @@ impl Default for TrainConfig {
             teacher_beam: None,
             labels: None,
             label_instances: None,
+            label_symmetries: false,
             teacher_order: TeacherOrder::default(),
             teacher_scoring: TeacherScoring::default(),
             baseline: BaselineKind::default(),
@@ -262,6 +269,9 @@ impl TrainConfig {
                         .into(),
                 ));
             }
+        }
+        if config.label_symmetries && config.labels.is_none() {
+            return Err(TrainError::Config("label_symmetries: there is no labelled set (labels)".into()));
         }
         if !(0.0..1.0).contains(&config.average_decay) {
             return Err(TrainError::Config(format!(

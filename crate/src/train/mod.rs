@@ -283,6 +283,20 @@ pub fn initial_state_from(
     })
 }
 
+/// Each instance of a labelled batch under one of the 8 symmetries of the square, drawn
+/// per instance from the batch's seed (`label_symmetries`).
+fn label_views(instances: &[Instance], batch_seed: u64) -> Vec<Instance> {
+    let symmetries = crate::symmetry::SYMMETRIES as u64;
+    instances
+        .iter()
+        .enumerate()
+        .map(|(i, instance)| {
+            let k = derive_seed(batch_seed, i as u64 | 1 << 40) % symmetries;
+            crate::symmetry::transformed(instance, k as usize)
+        })
+        .collect()
+}
+
 /// Runs the epochs from `state.epoch` to `config.epochs`. `labels` is the labelled set the
 /// config names (`labels`), read by the caller; none when it names none.
 pub fn train(
@@ -329,11 +343,18 @@ pub fn train(
                 }
                 _ => None,
             };
+            let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);
             let instances = match (labels, labelled) {
-                (Some((set, _)), Some(batch_labels)) => set.header.batch(batch_labels[0].batch)?,
+                (Some((set, _)), Some(batch_labels)) => {
+                    let instances = set.header.batch(batch_labels[0].batch)?;
+                    if config.label_symmetries {
+                        label_views(&instances, batch_seed)
+                    } else {
+                        instances
+                    }
+                }
                 _ => training_batch(config, epoch, batch)?,
             };
-            let batch_seed = derive_seed(config.seed, (epoch as u64) << 32 | batch as u64 | 1 << 63);
             let step = BatchStep {
                 config,
                 policy_config: &policy_config,

@@ -667,6 +667,22 @@ fn imitation_from_a_labelled_set_learns_its_plans() {
     let mean_heuristic = (h[0].baseline_train_atcr + h[1].baseline_train_atcr) / 2.0;
     assert!((mean_teacher - teacher).abs() < 1e-9 && (mean_heuristic - heuristic).abs() < 1e-9);
     assert!(h.iter().all(|r| r.phase == Phase::Imitation && r.mean_loss > 0.0));
+    // Under label_symmetries the same plans are learnt on symmetric views of the instances:
+    // the same teacher, another loss, and a deterministic run.
+    let views = TrainConfig::from_toml(&text.replace("labels = ", "label_symmetries = true\nlabels = ")).unwrap();
+    let run_views = || train(&views, initial(&views, &device), Some(&set), &device, &mut Recorder(Vec::new())).unwrap();
+    let (v, again) = (run_views().history, run_views().history);
+    assert_eq!(v, again);
+    for (a, b) in v.iter().zip(&h) {
+        assert!(
+            (a.train_atcr - b.train_atcr).abs() < 1e-9 && (a.baseline_train_atcr - b.baseline_train_atcr).abs() < 1e-9
+        );
+        assert!((a.mean_loss - b.mean_loss).abs() > 1e-6, "the views were not used: loss {}", a.mean_loss);
+    }
+    let err = TrainConfig::from_toml(&CONFIG.replace("seed = 5", "seed = 5\nlabel_symmetries = true"))
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("label_symmetries: there is no labelled set"), "{err}");
 
     let err = train(&config, initial(&config, &device), None, &device, &mut Recorder(Vec::new())).err().unwrap();
     assert!(err.to_string().contains("the labelled set set.jsonl was not given"), "{err}");

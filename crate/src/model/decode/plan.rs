@@ -82,8 +82,11 @@ pub async fn plan_async(
     inspect: bool,
     device: &Device,
 ) -> Result<ModelPlan, DecodeError> {
-    let views: Vec<Instance> =
-        if options.symmetries { (0..8).map(|k| transformed(instance, k)).collect() } else { vec![instance.clone()] };
+    let views: Vec<Instance> = if options.symmetries {
+        (0..crate::symmetry::SYMMETRIES).map(|k| transformed(instance, k)).collect()
+    } else {
+        vec![instance.clone()]
+    };
     let view_refs: Vec<&Instance> = views.iter().collect();
     let greedy = Decoding::new(network, config, device)
         .env(env_options)
