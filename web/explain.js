@@ -76,8 +76,10 @@ export function narration(entry, round, statusesAt) {
 
 // Why the decision heatmap shows what it shows for the pair (UAV u, node j) before a pick:
 // its probability when the pair was open, else the reason it was masked, from the picks
-// already made in the round and the core's statuses at the round's start.
-export function pairText(u, j, pick, picks, statuses) {
+// already made in the round and the core's statuses at the round's start. With
+// `returnWhenStuck` the model sends a UAV home only when no task is open to it
+// (`return_when_stuck`), so its base is also closed while one is.
+export function pairText(u, j, pick, picks, statuses, returnWhenStuck = false) {
   const node = j === 0 ? 'the base' : `task ${j}`;
   const p = pick.probabilities[u]?.[j];
   if (p > 1e-7) return `UAV ${u} → ${node}: p = ${p.toFixed(3)} before this pick.`;
@@ -86,7 +88,11 @@ export function pairText(u, j, pick, picks, statuses) {
   if (own) return `UAV ${u} → ${node}: masked, UAV ${u} already has ${own.node === 0 ? 'the base' : `task ${own.node}`} this round.`;
   const taken = j !== 0 && before.find((k) => k.node === j);
   if (taken) return `UAV ${u} → ${node}: masked, UAV ${taken.uav} takes ${node} this round.`;
-  if (j === 0) return `UAV ${u} → the base: masked, UAV ${u} is back at the base.`;
+  if (j === 0) {
+    const open = (pick.probabilities[u] ?? []).slice(1).some((q) => q > 1e-7);
+    if (returnWhenStuck && open) return `UAV ${u} → the base: masked, a task is still open to UAV ${u}, and this model sends a UAV home only when none is.`;
+    return `UAV ${u} → the base: masked, UAV ${u} is back at the base.`;
+  }
   const status = statuses?.[j - 1];
   switch (status?.state) {
     case 'done':

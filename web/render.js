@@ -260,7 +260,7 @@ function renderRoundView() {
       } catch {
         statuses = null;
       }
-      why.textContent = pairText(u, j, pick, view.picks, statuses);
+      why.textContent = pairText(u, j, pick, view.picks, statuses, inspection.return_when_stuck);
     });
   }
   const onMap = container.querySelector('#pha-on-map');

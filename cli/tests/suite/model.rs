@@ -477,6 +477,11 @@ fn under_return_when_stuck_no_uav_goes_home_while_a_task_is_open() {
     };
     let plain = Decoding::new(&network, &config, &device()).run(&refs).unwrap().rollouts;
     assert!(early(&plain) > 0, "the test network never goes home early without the rule");
+    // The inspection says which rule closed the base, for the page to explain it.
+    for (config, rule) in [(&config, false), (&ruled, true)] {
+        let inspected = Decoding::new(&network, config, &device()).inspect(true).run(&refs[..1]).unwrap();
+        assert_eq!(inspected.inspection.unwrap().return_when_stuck, rule);
+    }
     for selection in [Selection::Greedy, Selection::Sample(3)] {
         let core = Decoding::new(&network, &ruled, &device()).selection(selection).run(&refs).unwrap().rollouts;
         let on_device = decode_on_device(&network, &ruled, &refs, selection, &device()).unwrap().rollouts;

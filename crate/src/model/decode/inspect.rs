@@ -24,6 +24,10 @@ pub struct Inspection {
     /// logit gets `-(w_leg · leg + w_range · share of the remaining range)`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub distance_prior: Option<Vec<f32>>,
+    /// Whether the network decodes under [`PolicyConfig::return_when_stuck`]: then a
+    /// UAV's base is also closed while a task is open to it.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub return_when_stuck: bool,
 }
 
 /// One encoder layer's inspection.
@@ -115,5 +119,11 @@ pub(super) async fn inspection(
             attention: values[attention].chunks(nodes * nodes).map(|head| rows(head, nodes, m1, m1)).collect(),
         })
         .collect();
-    Ok(Inspection { channels, layers: views, rounds, distance_prior: prior.map(|i| values[i].clone()) })
+    Ok(Inspection {
+        channels,
+        layers: views,
+        rounds,
+        distance_prior: prior.map(|i| values[i].clone()),
+        return_when_stuck: config.returns_when_stuck(),
+    })
 }
