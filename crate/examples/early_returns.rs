@@ -11,8 +11,10 @@
 //! (`PolicyConfig::return_when_stuck`) whatever its file says.
 //!
 //! For each plan source it prints the mean completion rate, the returns per instance, the
-//! share of them made while some task was feasible for that UAV, and the mean count of such
-//! tasks at those returns. Checkpoints are calibrated on the same instances first.
+//! share of them made while some task was feasible for that UAV at the round's start (a
+//! teammate's earlier pick in the same round may have taken it: a teacher's round lists its
+//! pairs in UAV order, not in an order of picks), and the mean count of such tasks at those
+//! returns. Checkpoints are calibrated on the same instances first.
 
 use burn::prelude::*;
 use c2t::model::calibrate::calibrate_batch_norm;

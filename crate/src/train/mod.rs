@@ -291,6 +291,7 @@ fn label_views(instances: &[Instance], batch_seed: u64) -> Vec<Instance> {
         .iter()
         .enumerate()
         .map(|(i, instance)| {
+            // A stream of its own: the search teacher seeds instance i with `offset + i`.
             let k = derive_seed(batch_seed, i as u64 | 1 << 40) % symmetries;
             crate::symmetry::transformed(instance, k as usize)
         })

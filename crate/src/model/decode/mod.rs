@@ -440,10 +440,10 @@ fn allocate(
                 let remaining = open_flat.bool_and(teacher.clone());
                 let closed = remaining.clone().bool_not();
                 let scored_pick = remaining.any_dim(1);
-                let unallowed = open.clone().reshape([batch, uavs * nodes]).bool_and(teacher.clone());
-                let any = unallowed.clone().any_dim(1);
+                let pending = open.clone().reshape([batch, uavs * nodes]).bool_and(teacher.clone());
+                let any = pending.clone().any_dim(1);
                 let allowed_index = masked.detach().mask_fill(closed.clone(), MASKED).argmax(1);
-                let other_index = flat_logits.clone().detach().mask_fill(unallowed.bool_not(), MASKED).argmax(1);
+                let other_index = flat_logits.clone().detach().mask_fill(pending.bool_not(), MASKED).argmax(1);
                 let index = other_index.mask_where(scored_pick.clone(), allowed_index);
                 let candidates = log_p.mask_fill(closed, MASKED);
                 let top = candidates.clone().max_dim(1).detach();

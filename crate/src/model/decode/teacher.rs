@@ -281,7 +281,10 @@ mod tests {
         };
         let plain = config.clone();
         let ruled = config.clone().with_return_when_stuck(Some(true));
-        for (traces, config) in [(&heuristic, &plain), (&own, &plain), (&heuristic, &ruled), (&own, &ruled)] {
+        // Whether every teacher of the set does tasks, and so scores below 0.
+        let teachers =
+            [(&heuristic, &plain, true), (&own, &plain, false), (&heuristic, &ruled, true), (&own, &ruled, false)];
+        for (traces, config, does_tasks) in teachers {
             let teacher = teacher_rounds(traces);
             for order in [TeacherOrder::Trace, TeacherOrder::Policy] {
                 for unscored in [vec![0, 0, 0], vec![1, 0, 2]] {
@@ -303,7 +306,7 @@ mod tests {
                     // The random network's own plan may send every UAV home at once: all its
                     // picks are then replayed or unscored early returns, and it scores 0.
                     assert!(one_by_one.0.iter().all(|&x| x <= 0.0) && !one_by_one.1.is_empty());
-                    assert!(std::ptr::eq(traces, &own) || one_by_one.0.iter().all(|&x| x < 0.0));
+                    assert!(!does_tasks || one_by_one.0.iter().all(|&x| x < 0.0));
                     for elements in [1, usize::MAX / 2] {
                         let at_once = scores(
                             teacher_scores_at_once(
