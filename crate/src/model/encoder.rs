@@ -8,6 +8,7 @@ use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
 
 use super::attention::{Attention, AttentionConfig};
+use super::features::CausalOperators;
 
 /// Configuration of [`CausalGraphAttention`].
 #[derive(Config, Debug)]
@@ -70,11 +71,16 @@ impl CausalGraphAttention {
 
     /// # Shapes
     /// - nodes: `[batch, nodes, d_model]`
-    /// - operators: `[batch, 2R, nodes, nodes]`
-    pub fn forward(&self, nodes: Tensor<3>, operators: Tensor<4>) -> CgaOutput {
+    /// - operators: `[batch, 2R, nodes, nodes]`, sparse
+    pub fn forward(&self, nodes: Tensor<3>, operators: &CausalOperators) -> CgaOutput {
         let [batch, n, d] = nodes.dims();
-        let messages = self.project.forward(nodes).reshape([batch, n, self.channels, d]).swap_dims(1, 2);
-        let propagated = operators.matmul(messages);
+        let messages = self
+            .project
+            .forward(nodes)
+            .reshape([batch, n, self.channels, d])
+            .swap_dims(1, 2)
+            .reshape([batch * self.channels * n, d]);
+        let propagated = operators.propagate(messages).reshape([batch, self.channels, n, d]);
         let message_norms = propagated.clone().detach().square().sum_dim(3).sqrt().reshape([batch, self.channels, n]);
         let weights = self.channel_weights().reshape([1, self.channels, 1, 1]);
         let fused = propagated.mul(weights).sum_dim(1).reshape([batch, n, d]);
@@ -160,13 +166,13 @@ impl EncoderLayer {
     pub fn forward(
         &self,
         nodes: Tensor<3>,
-        operators: Option<&Tensor<4>>,
+        operators: Option<&CausalOperators>,
         padding: Option<Tensor<2, Bool>>,
     ) -> (Tensor<3>, LayerInspection) {
         let mha = self.attention.forward(nodes.clone(), nodes.clone(), padding);
         let (mixed, channel_weights, mix, message_norms) = match (&self.cga, operators) {
             (Some(cga), Some(operators)) => {
-                let causal = cga.forward(nodes.clone(), operators.clone());
+                let causal = cga.forward(nodes.clone(), operators);
                 let mix = softmax(self.beta.val().mul_scalar(self.logit_scale), 0);
                 let m = mix.clone().slice([0..1]).reshape([1, 1, 1]);
                 let c = mix.clone().slice([1..2]).reshape([1, 1, 1]);
@@ -261,7 +267,7 @@ impl Encoder {
     pub fn forward(
         &self,
         features: Tensor<3>,
-        operators: Option<&Tensor<4>>,
+        operators: Option<&CausalOperators>,
         padding: Option<Tensor<2, Bool>>,
     ) -> (Tensor<3>, Vec<LayerInspection>) {
         let mut nodes = self.embedding.forward(features);

@@ -299,6 +299,20 @@ async fn decode_from(
                 )
             }
         };
+        // Unscored and uninspected, the network's own picks are made on the host from the
+        // logits, read back once: the same picks as on the device, in far fewer operations.
+        if forced.is_none() && !scored && !inspect {
+            let logits = Reads::one(outputs.logits).await?;
+            let shape = [batch, uavs, nodes];
+            let choices =
+                allocate_on_host(&logits, &data.feasible, shape, selection, &mut noise, config.returns_when_stuck());
+            for (b, env) in envs.iter_mut().enumerate() {
+                if !env.is_done() {
+                    apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
+                }
+            }
+            continue;
+        }
         let forced_tensor =
             forced.as_ref().map(|(choices, order)| Forced::new(choices, *order, [batch, uavs, nodes], device));
         let forced = forced.map(|(choices, _)| choices);
@@ -481,6 +495,73 @@ fn allocate(
     Picked { choices: Tensor::cat(choices, 1), log_prob: log_prob.reshape([batch]), first_probabilities }
 }
 
+/// Picks the joint action pair by pair on the host, as [`allocate`] does on the device for
+/// unscored picks: the same pairs, by the same arithmetic.
+///
+/// Each pick takes the arg-max (the first of equal maxima) over the batch element's
+/// flattened `[uavs * nodes]` logits, those of closed pairs replaced by [`MASKED`], plus,
+/// when sampling, one Gumbel draw per entry of the whole batch (drawn in batch order,
+/// closed entries included, as the device's noise is). A pick closes its UAV's row and,
+/// unless it is the base, its task's column; a batch element with nothing open gets `-1`.
+///
+/// # Shapes
+/// - logits, feasible: `[batch, uavs, nodes]`, flattened
+/// - output: `[batch, uavs]` flat `u * nodes + j` indices in pick order, flattened
+fn allocate_on_host(
+    logits: &[f32],
+    feasible: &[bool],
+    [batch, uavs, nodes]: [usize; 3],
+    selection: Selection,
+    noise: &mut Option<Rng>,
+    return_when_stuck: bool,
+) -> Vec<i64> {
+    let pairs = uavs * nodes;
+    let mut open = feasible.to_vec();
+    let mut choices = vec![-1; batch * uavs];
+    for k in 0..uavs {
+        let gumbel: Option<Vec<f32>> = match selection {
+            Selection::Greedy => None,
+            Selection::Sample(seed) => {
+                let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
+                Some((0..batch * pairs).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect())
+            }
+        };
+        for b in 0..batch {
+            let open = &mut open[b * pairs..(b + 1) * pairs];
+            // Under `return_when_stuck`, the base only for a UAV with no task open.
+            let allowed = |at: usize| {
+                let (u, j) = (at / nodes, at % nodes);
+                open[at] && !(return_when_stuck && j == 0 && open[u * nodes + 1..(u + 1) * nodes].contains(&true))
+            };
+            let (mut best, mut best_at, mut any) = (f32::NEG_INFINITY, 0, false);
+            for at in 0..pairs {
+                let is_allowed = allowed(at);
+                any |= is_allowed;
+                let mut value = if is_allowed { logits[b * pairs + at] } else { MASKED };
+                if let Some(gumbel) = &gumbel {
+                    value += gumbel[b * pairs + at];
+                }
+                if value.is_nan() {
+                    best_at = at;
+                    break;
+                }
+                if at == 0 || value > best {
+                    (best, best_at) = (value, at);
+                }
+            }
+            let (u, j) = (best_at / nodes, best_at % nodes);
+            open[u * nodes..(u + 1) * nodes].fill(false);
+            if j != 0 {
+                (0..uavs).for_each(|v| open[v * nodes + j] = false);
+            }
+            if any {
+                choices[b * uavs + k] = best_at as i64;
+            }
+        }
+    }
+    choices
+}
+
 /// How [`allocate`] picks a round's pairs.
 struct Choice {
     selection: Selection,
@@ -557,5 +638,51 @@ pub fn block_on<F: std::future::Future>(future: F) -> F::Output {
             return output;
         }
         std::thread::yield_now();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generator::{generate, GeneratorConfig, Structure};
+    use crate::model::Variant;
+
+    /// Unscored decoding picks on the host ([`allocate_on_host`]); scored or inspected
+    /// decoding picks on the device ([`allocate`]). Both make the same picks, greedily and
+    /// sampled, with and without `return_when_stuck`, on a batch of mixed sizes (the
+    /// smaller padded) of every structure, for two networks.
+    #[test]
+    fn host_picks_are_the_device_picks() {
+        let device = Device::flex();
+        let instances: Vec<Instance> = (0..4)
+            .map(|i| {
+                generate(&GeneratorConfig::new(Structure::ALL[i], 8 + 4 * i, 2 + i % 3, 1.5), 11, i as u64).unwrap()
+            })
+            .collect();
+        let refs: Vec<&Instance> = instances.iter().collect();
+        for (seed, stuck) in [(0u64, false), (1, true)] {
+            let config = PolicyConfig::variant(Variant::C2tJa)
+                .with_d_model(16)
+                .with_n_heads(2)
+                .with_d_ff(32)
+                .with_n_layers(1)
+                .with_distance_prior(Some(seed == 1))
+                .with_return_when_stuck(Some(stuck));
+            let network = config.init(&device).unwrap();
+            for selection in [Selection::Greedy, Selection::Sample(7)] {
+                let decoding = Decoding::new(&network, &config, &device).selection(selection);
+                let plans = |decoded: Decoded| -> Vec<crate::plan::Plan> {
+                    decoded.rollouts.into_iter().map(|r| r.plan).collect()
+                };
+                let host = plans(decoding.scored(false).run(&refs).unwrap());
+                let scored = plans(decoding.scored(true).run(&refs).unwrap());
+                let inspected = plans(decoding.scored(false).inspect(true).run(&refs).unwrap());
+                assert_eq!(host, scored, "{selection:?}, return_when_stuck {stuck}: host against scored picks");
+                assert_eq!(host, inspected, "{selection:?}, return_when_stuck {stuck}: host against inspected picks");
+                // An untrained network sends its UAVs home at once unless the rule keeps them out.
+                let tasks: usize = host.iter().map(|p| p.routes.iter().map(Vec::len).sum::<usize>()).sum();
+                assert!(!stuck || tasks > 0, "{selection:?}: under return_when_stuck the plans do some tasks");
+            }
+        }
     }
 }

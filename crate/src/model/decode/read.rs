@@ -21,6 +21,13 @@ impl Reads {
         self.tensors.len() - 1
     }
 
+    /// Reads one tensor back, flattened.
+    pub(super) async fn one<const D: usize>(tensor: Tensor<D>) -> Result<Vec<f32>, DecodeError> {
+        let mut reads = Reads::default();
+        reads.push(tensor);
+        Ok(reads.read().await?.remove(0))
+    }
+
     pub(super) async fn read(self) -> Result<Vec<Vec<f32>>, DecodeError> {
         if self.tensors.is_empty() {
             return Ok(Vec::new());
