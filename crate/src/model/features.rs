@@ -85,7 +85,8 @@ pub struct RoundData {
 /// `targets[k]` of the propagated messages gets `weights[k]` times row `sources[k]` of the
 /// messages, both rows of the messages flattened to `[batch * 2R * nodes, d]`. Each target
 /// row's entries are listed by ascending source, so that a row sums its terms in the order
-/// of a dense product's inner loop. A batch without any dependency holds one entry of
+/// of a dense product's inner loop (a product that fuses each multiply and add may still
+/// round differently, by an ulp or so). A batch without any dependency holds one entry of
 /// weight zero, so that the propagation's shapes and gradients are those of any batch.
 #[derive(Debug, Clone)]
 pub struct CausalOperators {

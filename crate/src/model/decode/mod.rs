@@ -2,11 +2,13 @@
 //!
 //! The environment is the core's f64 MDP, one [`Env`] per instance of the batch: its masks
 //! go to the device once per round, the network scores every (UAV, node) pair, the whole
-//! joint action is picked on the device pair by pair (masking the chosen UAV, and the
-//! chosen task unless it is the base), and the chosen pairs come back once per round to be
-//! applied by the MDP. So the tensors never decide feasibility in f32: every plan is the
-//! core's and passes the validator by construction, and a batch leaves the device once
-//! per round.
+//! joint action is picked pair by pair (masking the chosen UAV, and the chosen task unless
+//! it is the base), and the chosen pairs are applied by the MDP. Scored or inspected
+//! decoding picks on the device and reads the chosen pairs back; decoding for the plans
+//! alone reads the logits back and picks on the host, the same pairs by the same
+//! arithmetic. So the tensors never decide feasibility in f32: every plan is the core's
+//! and passes the validator by construction, and a batch leaves the device once per
+//! round.
 //!
 //! [`decode_on_device`] keeps the environment on the device instead
 //! ([`super::tensor_env::TensorEnv`]): a round reads back only whether every episode is
