@@ -51,13 +51,7 @@ pub fn node_inputs(
         let channels_of: Vec<CausalChannels> = instances
             .iter()
             .enumerate()
-            .map(|(b, instance)| {
-                let dependency = match visible {
-                    Some(v) => BitMatrix::dependency_among(instance, &v[b]),
-                    None => BitMatrix::dependency(instance),
-                };
-                CausalChannels::from_dependency(&dependency, hops)
-            })
+            .map(|(b, instance)| causal_channels(instance, visible.map(|v| v[b].as_slice()), hops))
             .collect();
         CausalOperators::new(&channels_of, nodes, device)
     });
@@ -75,6 +69,15 @@ pub struct RoundData {
     pub feasible: Vec<bool>,
     pub history: Vec<bool>,
     pub uav_padding: Vec<bool>,
+}
+
+/// An instance's causal channels among the nodes `visible` shows (all without it).
+fn causal_channels(instance: &Instance, visible: Option<&[bool]>, hops: usize) -> CausalChannels {
+    let dependency = match visible {
+        Some(visible) => BitMatrix::dependency_among(instance, visible),
+        None => BitMatrix::dependency(instance),
+    };
+    CausalChannels::from_dependency(&dependency, hops)
 }
 
 /// The causal operators of a batch, `[batch, 2R, nodes, nodes]` in the order `[succ_1,
@@ -261,11 +264,7 @@ mod tests {
                 .try_to_vec::<f32>()
                 .unwrap();
             for (b, instance) in batch.iter().enumerate() {
-                let dependency = match visible {
-                    Some(v) => BitMatrix::dependency_among(instance, &v[b]),
-                    None => BitMatrix::dependency(instance),
-                };
-                let channels_of = CausalChannels::from_dependency(&dependency, hops);
+                let channels_of = causal_channels(instance, visible.map(|v| v[b].as_slice()), hops);
                 let n = instance.num_nodes();
                 for r in 1..=hops {
                     let dense = [channels_of.successor_operator(r), channels_of.predecessor_operator(r)];
@@ -273,10 +272,12 @@ mod tests {
                         let block = (b * channels + 2 * (r - 1) + c) * nodes;
                         for i in 0..nodes {
                             for k in 0..d {
-                                let expected: f32 = (0..n.min(nodes))
-                                    .filter(|_| i < n)
-                                    .map(|j| operator[i * n + j] * messages[(block + j) * d + k])
-                                    .sum();
+                                // Padding rows (`i >= n`) propagate nothing.
+                                let expected: f32 = if i < n {
+                                    (0..n).map(|j| operator[i * n + j] * messages[(block + j) * d + k]).sum()
+                                } else {
+                                    0.0
+                                };
                                 let got = propagated[(block + i) * d + k];
                                 assert!(
                                     (got - expected).abs() <= 1e-5,

@@ -179,6 +179,17 @@ fn apply_picks(env: &mut Env<'_>, choices: &[i64], nodes: usize) -> Result<(), D
     Ok(())
 }
 
+/// Applies one round's picks (`[batch, uavs]`, flattened, as [`apply_picks`] takes each
+/// row) to every episode not yet over.
+fn apply_round(envs: &mut [Env<'_>], choices: &[i64], uavs: usize, nodes: usize) -> Result<(), DecodeError> {
+    for (b, env) in envs.iter_mut().enumerate() {
+        if !env.is_done() {
+            apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
+        }
+    }
+    Ok(())
+}
+
 /// The batch size and the node and UAV counts a batch is padded to; an empty batch is an
 /// error.
 pub(super) fn batch_shape(instances: &[&Instance]) -> Result<(usize, usize, usize), DecodeError> {
@@ -308,11 +319,7 @@ async fn decode_from(
             let shape = [batch, uavs, nodes];
             let choices =
                 allocate_on_host(&logits, &data.feasible, shape, selection, &mut noise, config.returns_when_stuck());
-            for (b, env) in envs.iter_mut().enumerate() {
-                if !env.is_done() {
-                    apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
-                }
-            }
+            apply_round(&mut envs, &choices, uavs, nodes)?;
             continue;
         }
         let forced_tensor =
@@ -353,12 +360,7 @@ async fn decode_from(
             let probabilities: Vec<&[f32]> = probabilities_at.iter().map(|&at| values[at].as_slice()).collect();
             rounds.push(round_view(&envs[0], &choices[..uavs], history, &probabilities, nodes));
         }
-        for (b, env) in envs.iter_mut().enumerate() {
-            if env.is_done() {
-                continue;
-            }
-            apply_picks(env, &choices[b * uavs..(b + 1) * uavs], nodes)?;
-        }
+        apply_round(&mut envs, &choices, uavs, nodes)?;
     }
     let inspection = if inspect {
         Some(inspection(config, network, &encoded, &layers, rounds, instances[0].num_nodes()).await?)
@@ -470,10 +472,7 @@ fn allocate(
                 let index = match selection {
                     Selection::Greedy => masked.detach().argmax(1),
                     Selection::Sample(seed) => {
-                        let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
-                        let gumbel: Vec<f32> = (0..batch * uavs * nodes)
-                            .map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32)
-                            .collect();
+                        let gumbel = gumbel_noise(noise, seed, batch * uavs * nodes);
                         let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
                         masked.detach().add(gumbel).argmax(1)
                     }
@@ -523,10 +522,7 @@ fn allocate_on_host(
     for k in 0..uavs {
         let gumbel: Option<Vec<f32>> = match selection {
             Selection::Greedy => None,
-            Selection::Sample(seed) => {
-                let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
-                Some((0..batch * pairs).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect())
-            }
+            Selection::Sample(seed) => Some(gumbel_noise(noise, seed, batch * pairs)),
         };
         for b in 0..batch {
             let open = &mut open[b * pairs..(b + 1) * pairs];
@@ -562,6 +558,14 @@ fn allocate_on_host(
         }
     }
     choices
+}
+
+/// `count` standard Gumbel draws from the generator of [`Selection::Sample`], seeded from
+/// `seed` on first use: one for every pair of the batch per pick, so that the device's and
+/// the host's pickers draw the same noise.
+fn gumbel_noise(noise: &mut Option<Rng>, seed: u64, count: usize) -> Vec<f32> {
+    let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
+    (0..count).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect()
 }
 
 /// How [`allocate`] picks a round's pairs.
