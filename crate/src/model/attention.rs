@@ -59,6 +59,11 @@ impl KeyValues {
     pub fn repeat_each(&self, times: usize) -> Self {
         KeyValues { keys: repeat_each(self.keys.clone(), times), values: repeat_each(self.values.clone(), times) }
     }
+
+    /// The keys and the values, each `[batch, heads, source, d_head]`.
+    pub(crate) fn parts(&self) -> (Tensor<4>, Tensor<4>) {
+        (self.keys.clone(), self.values.clone())
+    }
 }
 
 /// `[batch, heads, source, d_head]` with each batch element `times` times in a row.
@@ -81,6 +86,16 @@ pub struct AttentionOutput {
 pub(crate) const MASKED: f32 = -1.0e9;
 
 impl Attention {
+    /// The projections of queries, keys, values and output, in that order.
+    pub(crate) fn projections(&self) -> [&Linear; 4] {
+        [&self.query, &self.key, &self.value, &self.output]
+    }
+
+    /// The number of heads.
+    pub(crate) fn n_heads(&self) -> usize {
+        self.n_heads
+    }
+
     fn split_heads(&self, x: Tensor<3>) -> Tensor<4> {
         let [batch, length, _] = x.dims();
         x.reshape([batch, length, self.n_heads, self.d_head]).swap_dims(1, 2)

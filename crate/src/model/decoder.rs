@@ -346,6 +346,22 @@ pub struct EncodedNodes {
 }
 
 impl EncodedNodes {
+    /// The cross-attention's keys and values, each `[batch, heads, nodes, d_head]`.
+    pub(crate) fn cross_parts(&self) -> (Tensor<4>, Tensor<4>) {
+        self.cross.parts()
+    }
+
+    /// PHA's keys, `[batch, nodes, d_model]`, absent without PHA.
+    pub(crate) fn pha_keys(&self) -> Option<&Tensor<3>> {
+        self.pha_keys.as_ref()
+    }
+
+    /// The nodes' coordinates `[batch, nodes, 2]` and distances to the base `[batch,
+    /// nodes]`, when the decoder has a distance prior.
+    pub(crate) fn distances(&self) -> Option<&(Tensor<3>, Tensor<2>)> {
+        self.distances.as_ref()
+    }
+
     /// Each instance `times` times in a row: instance `b` becomes `b * times .. (b + 1) *
     /// times`, so that several rounds of one episode can be decoded side by side.
     pub fn repeat_each(&self, times: usize) -> Self {
@@ -397,7 +413,73 @@ pub struct RoundOutputs {
     pub history_attention: Option<Tensor<3>>,
 }
 
+/// A linear map's weights for computing it elsewhere: the matrix `[d_input, d_output]` and
+/// the bias `[d_output]`.
+pub(crate) struct LinearWeights {
+    pub weight: Tensor<2>,
+    pub bias: Option<Tensor<1>>,
+}
+
+impl LinearWeights {
+    fn of(linear: &Linear) -> Self {
+        Self { weight: linear.weight.val(), bias: linear.bias.as_ref().map(|b| b.val()) }
+    }
+}
+
+/// Everything one inference round of the decoder computes with, for computing it
+/// elsewhere than in burn (the host rounds of [`super::decode`]).
+pub(crate) struct RoundWeights {
+    pub uav_embedding: LinearWeights,
+    /// PHA's query projection (its keys are projected once per encoding).
+    pub pha_query: Option<LinearWeights>,
+    /// The team self-attention's query, key, value and output projections.
+    pub team: [LinearWeights; 4],
+    /// The cross-attention's query and output projections (its keys and values are
+    /// projected once per encoding).
+    pub cross: [LinearWeights; 2],
+    pub n_heads: usize,
+    /// The norm's inference statistics, `[rounds, d_model]`: one row for each round when
+    /// calibrated by round (later rounds use the last), else one row, the running
+    /// statistics.
+    pub norm_mean: Tensor<2>,
+    pub norm_var: Tensor<2>,
+    pub norm_gamma: Tensor<1>,
+    pub norm_beta: Tensor<1>,
+    pub norm_epsilon: f64,
+    /// The distance prior's `[w_leg, w_range]` as they act on the logits.
+    pub distance_prior: Option<Tensor<1>>,
+    pub tanh_clip: f64,
+}
+
 impl Decoder {
+    /// The weights of an inference round, which normalizes with the norm's inference
+    /// statistics (never a batch's).
+    pub(crate) fn round_weights(&self) -> RoundWeights {
+        let d = self.d_model;
+        let (norm_mean, norm_var) = match &self.round_norm {
+            Some(round_norm) => (round_norm.mean.value(), round_norm.var.value()),
+            None => {
+                (self.uav_norm.running_mean.value().reshape([1, d]), self.uav_norm.running_var.value().reshape([1, d]))
+            }
+        };
+        let [query, key, value, output] = self.uav_attention.projections().map(LinearWeights::of);
+        let [cross_query, _, _, cross_output] = self.cross_attention.projections();
+        RoundWeights {
+            uav_embedding: LinearWeights::of(&self.uav_embedding),
+            pha_query: self.pha.as_ref().map(|pha| LinearWeights::of(&pha.query)),
+            team: [query, key, value, output],
+            cross: [LinearWeights::of(cross_query), LinearWeights::of(cross_output)],
+            n_heads: self.cross_attention.n_heads(),
+            norm_mean,
+            norm_var,
+            norm_gamma: self.uav_norm.gamma.val(),
+            norm_beta: self.uav_norm.beta.val(),
+            norm_epsilon: self.uav_norm.epsilon,
+            distance_prior: self.distance_prior.as_ref().map(DistancePrior::weights),
+            tanh_clip: self.tanh_clip,
+        }
+    }
+
     /// The BatchNorm after the team self-attention (equation 12).
     pub(crate) fn batch_norm_mut(&mut self) -> &mut BatchNorm {
         &mut self.uav_norm

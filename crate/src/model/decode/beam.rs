@@ -225,9 +225,9 @@ async fn simulate<'i>(
     let mut simulated = Vec::with_capacity(open.len());
     for part in open.chunks(chunk.clamp(1, SAMPLE_CHUNK)) {
         let encoded = encoding.of(part);
-        let picker = Picker::Policy(Selection::Greedy, false);
+        let picker = Picker::Policy(Selection::Greedy, false, true);
         let Decoded { rollouts, .. } =
-            decode_from(network, config, part.to_vec(), Some(encoded), picker, false, device, &mut || ()).await?;
+            decode_from(network, config, part.to_vec(), Some(encoded), picker, false, device, None).await?;
         simulated.extend(rollouts);
     }
     let mut simulated = simulated.into_iter();

@@ -32,6 +32,7 @@
 
 mod beam;
 mod device;
+mod host;
 mod inspect;
 mod plan;
 mod read;
@@ -40,6 +41,7 @@ mod teacher;
 pub use super::error::DecodeError;
 pub use beam::*;
 pub use device::*;
+use host::{HostDecoder, HostEncoding};
 pub use inspect::*;
 pub use plan::*;
 use read::*;
@@ -99,12 +101,22 @@ pub struct Decoding<'a> {
     selection: Selection,
     inspect: bool,
     scored: bool,
+    host_rounds: bool,
 }
 
 impl<'a> Decoding<'a> {
     pub fn new(network: &'a PolicyNetwork, config: &'a PolicyConfig, device: &'a Device) -> Self {
         let env = EnvOptions::default();
-        Self { network, config, device, env, selection: Selection::Greedy, inspect: false, scored: true }
+        Self {
+            network,
+            config,
+            device,
+            env,
+            selection: Selection::Greedy,
+            inspect: false,
+            scored: true,
+            host_rounds: true,
+        }
     }
 
     /// What the UAVs know: full information (the default) or a perception radius.
@@ -129,6 +141,14 @@ impl<'a> Decoding<'a> {
         Self { scored, ..self }
     }
 
+    /// Whether decoding for the plans alone (unscored and uninspected, on a device without
+    /// autodiff) computes the decoder's rounds on the host (the default), or in burn on the
+    /// device. Both give the same logits up to rounding; the host is faster at small
+    /// batches and reads nothing back per round.
+    pub fn host_rounds(self, host_rounds: bool) -> Self {
+        Self { host_rounds, ..self }
+    }
+
     /// Decodes a batch, blocking until done. Not for a browser's WebGPU device, whose reads
     /// complete only when the page's event loop runs: use [`Decoding::run_async`] there.
     pub fn run(&self, instances: &[&Instance]) -> Result<Decoded, DecodeError> {
@@ -137,8 +157,8 @@ impl<'a> Decoding<'a> {
 
     /// Decodes a batch.
     pub async fn run_async(&self, instances: &[&Instance]) -> Result<Decoded, DecodeError> {
-        let picker = Picker::Policy(self.selection, self.scored);
-        decode_with(self.network, self.config, instances, self.env, picker, self.inspect, self.device, &mut || ()).await
+        let picker = Picker::Policy(self.selection, self.scored, self.host_rounds);
+        decode_with(self.network, self.config, instances, self.env, picker, self.inspect, self.device, None).await
     }
 }
 
@@ -158,10 +178,10 @@ pub(crate) fn decode_observed(
         config,
         instances,
         EnvOptions::default(),
-        Picker::Policy(selection, false),
+        Picker::Policy(selection, false, false),
         false,
         device,
-        after_round,
+        Some(after_round),
     ))
 }
 
@@ -222,8 +242,9 @@ fn assignment(choices: Tensor<2, Int>, uavs: usize, nodes: usize) -> Tensor<2, I
 #[derive(Clone, Copy)]
 enum Picker<'a> {
     /// By the network, greedily or by sampling, with the picks' log-probabilities when
-    /// scored.
-    Policy(Selection, bool),
+    /// scored, and with the rounds computed on the host where that applies (see
+    /// [`Decoding::host_rounds`]).
+    Policy(Selection, bool, bool),
     /// As the teacher did: `teacher[b][r]` holds round `r + 1`'s `(uav, node)` pairs of
     /// instance `b`, scored in the given order from round `unscored[b] + 1` on.
     Teacher(&'a [Vec<Vec<(usize, usize)>>], &'a [usize], TeacherOrder),
@@ -240,7 +261,7 @@ async fn decode_with(
     picker: Picker<'_>,
     inspect: bool,
     device: &Device,
-    after_round: &mut dyn FnMut(),
+    after_round: Option<&mut dyn FnMut()>,
 ) -> Result<Decoded, DecodeError> {
     batch_shape(instances)?;
     let envs = instances.iter().map(|i| Env::new(i, env_options)).collect();
@@ -249,7 +270,13 @@ async fn decode_with(
 
 // The loop every decoding shares. The episodes may be part-way through, but all after the
 // same number of rounds (the round is one input of the batch); `encoded`, when given, is
-// the encoding of their instances under what the episodes know now.
+// the encoding of their instances under what the episodes know now. `after_round`, when
+// given, is called after each round's forward pass in burn.
+//
+// Decoding for the plans alone (the network's unscored picks, uninspected, unobserved, on a
+// device without autodiff) computes the rounds on the host instead (`host`): the decoder's
+// weights and the encoding are read back once, and each round's logits come from
+// `HostDecoder::logits`, picked by `allocate_on_host`.
 #[allow(clippy::too_many_arguments)]
 async fn decode_from(
     network: &PolicyNetwork,
@@ -259,7 +286,7 @@ async fn decode_from(
     picker: Picker<'_>,
     inspect: bool,
     device: &Device,
-    after_round: &mut dyn FnMut(),
+    mut after_round: Option<&mut dyn FnMut()>,
 ) -> Result<Decoded, DecodeError> {
     let instances: Vec<&Instance> = envs.iter().map(|e| e.instance()).collect();
     let instances = instances.as_slice();
@@ -272,6 +299,19 @@ async fn decode_from(
     let (mut encoded, mut layers) = match encoded {
         Some(encoded) => encoded,
         None => encode_episodes(network, config, &envs, device),
+    };
+    let host_selection = match picker {
+        Picker::Policy(selection, false, true) if !inspect && after_round.is_none() && !device.is_autodiff() => {
+            Some(selection)
+        }
+        _ => None,
+    };
+    let mut host = match host_selection {
+        Some(_) => {
+            let weights = network.decoder.round_weights();
+            Some(HostDecoder::read(weights, network.decoder.d_model(), &encoded).await?)
+        }
+        None => None,
     };
     let mut known_count: usize = envs.iter().map(known_tasks).sum();
     let mut log_probs = Tensor::<1>::zeros([batch], device);
@@ -294,14 +334,27 @@ async fn decode_from(
         if partial && known_now != known_count {
             (encoded, layers) = encode_episodes(network, config, &envs, device);
             known_count = known_now;
+            if let Some((_, encoding)) = host.as_mut() {
+                *encoding = HostEncoding::read(&encoded).await?;
+            }
         }
         let data = round_data(&envs, uavs, nodes);
+        if let (Some((decoder, encoding)), Some(selection)) = (&host, host_selection) {
+            let shape = [batch, uavs, nodes];
+            let logits = decoder.logits(encoding, &data, round, shape);
+            let choices =
+                allocate_on_host(&logits, &data.feasible, shape, selection, &mut noise, config.returns_when_stuck());
+            apply_round(&mut envs, &choices, uavs, nodes)?;
+            continue;
+        }
         let inputs = data.to_tensors(round, batch, uavs, nodes, device);
         let feasible = inputs.feasible.clone();
         let outputs = network.round(&encoded, inputs);
-        after_round();
+        if let Some(after_round) = after_round.as_mut() {
+            after_round();
+        }
         let (selection, scored, forced, replayed) = match picker {
-            Picker::Policy(selection, scored) => (selection, scored, None, None),
+            Picker::Policy(selection, scored, _) => (selection, scored, None, None),
             Picker::Teacher(teacher, unscored, order) => {
                 let replayed: Vec<bool> = (0..batch).map(|b| round <= unscored.get(b).copied().unwrap_or(0)).collect();
                 (
@@ -312,8 +365,9 @@ async fn decode_from(
                 )
             }
         };
-        // Unscored and uninspected, the network's own picks are made on the host from the
-        // logits, read back once: the same picks as on the device, in far fewer operations.
+        // Unscored and uninspected (on an autodiff device, or observed), the network's own
+        // picks are made on the host from the logits, read back once: the same picks as on
+        // the device, in far fewer operations.
         if forced.is_none() && !scored && !inspect {
             let logits = Reads::one(outputs.logits).await?;
             let shape = [batch, uavs, nodes];
@@ -653,8 +707,8 @@ mod tests {
     use crate::generator::{generate, GeneratorConfig, Structure};
     use crate::model::Variant;
 
-    /// Unscored decoding picks on the host ([`allocate_on_host`]); scored or inspected
-    /// decoding picks on the device ([`allocate`]). Both make the same picks, greedily and
+    /// Unscored decoding picks on the host ([`allocate_on_host`], here from burn's rounds);
+    /// scored or inspected decoding picks on the device ([`allocate`]). Both make the same picks, greedily and
     /// sampled, with and without `return_when_stuck`, on a batch of mixed sizes (the
     /// smaller padded) of every structure, for two networks.
     #[test]
@@ -680,7 +734,7 @@ mod tests {
                 let plans = |decoded: Decoded| -> Vec<crate::plan::Plan> {
                     decoded.rollouts.into_iter().map(|r| r.plan).collect()
                 };
-                let host = plans(decoding.scored(false).run(&refs).unwrap());
+                let host = plans(decoding.scored(false).host_rounds(false).run(&refs).unwrap());
                 let scored = plans(decoding.scored(true).run(&refs).unwrap());
                 let inspected = plans(decoding.scored(false).inspect(true).run(&refs).unwrap());
                 assert_eq!(host, scored, "{selection:?}, return_when_stuck {stuck}: host against scored picks");

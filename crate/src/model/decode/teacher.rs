@@ -69,7 +69,7 @@ impl Decoding<'_> {
             TeacherScoring::Rounds => {
                 let picker = Picker::Teacher(&rounds, unscored, order);
                 let env = EnvOptions::default();
-                Ok(block_on(decode_with(network, config, instances, env, picker, false, device, &mut || ()))?.log_probs)
+                Ok(block_on(decode_with(network, config, instances, env, picker, false, device, None))?.log_probs)
             }
             TeacherScoring::SideBySide => {
                 if !network.decoder.rounds_are_independent(device) {
@@ -298,7 +298,7 @@ mod tests {
                             picker,
                             false,
                             &device,
-                            &mut || (),
+                            None,
                         ))
                         .unwrap()
                         .log_probs,

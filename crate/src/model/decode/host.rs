@@ -1,0 +1,615 @@
+//! The decoder's inference round computed on the host, for decoding the plans alone.
+//!
+//! With one instance in a batch, a round of the decoder is a few dozen tensor operations
+//! on tensors of a few UAVs by a few hundred nodes, and on the CPU backend (more so in
+//! wasm) their dispatch and their scalar softmax cost more than their arithmetic. Decoding
+//! for the plans alone (unscored, uninspected, on a device without autodiff) therefore
+//! reads the decoder's weights and each encoding's tensors back once, and computes every
+//! round's logits here in plain `f32`: the arithmetic of
+//! [`Decoder::forward`](crate::model::decoder::Decoder::forward) at inference, step by
+//! step, with only the sums taken in another order and `exp` by another formula, so the
+//! logits agree to rounding (a test checks they do, and that the plans are the same). The
+//! rounds then read nothing back, on WebGPU too.
+//!
+//! The loops run along contiguous rows (an encoding's keys and embeddings are transposed
+//! once when read), so compilers vectorize them without reordering any sum; nothing here
+//! fuses a multiply with an add, and `exp` and `tanh` are computed in Rust, so the numbers
+//! are the same natively and in wasm.
+
+use super::read::Reads;
+use super::DecodeError;
+use crate::model::decoder::{EncodedNodes, LinearWeights, RoundWeights};
+use crate::model::features::RoundData;
+
+/// A linear map on the host: `weight` is `[input, output]`, as burn keeps it.
+struct Linear {
+    weight: Vec<f32>,
+    bias: Option<Vec<f32>>,
+    output: usize,
+}
+
+impl Linear {
+    /// `y = x W + b`, `y` as long as the map has outputs.
+    fn apply(&self, x: &[f32], y: &mut [f32]) {
+        y.fill(0.0);
+        for (&xi, row) in x.iter().zip(self.weight.chunks_exact(self.output)) {
+            axpy(y, xi, row);
+        }
+        if let Some(bias) = &self.bias {
+            for (out, b) in y.iter_mut().zip(bias) {
+                *out += b;
+            }
+        }
+    }
+
+    /// [`Linear::apply`] to rows `rows` of `x` (`[rows, input]`), into a new `[rows, output]`
+    /// (zero in the other rows).
+    fn apply_rows(&self, x: &[f32], input: usize, rows: &[usize], count: usize) -> Vec<f32> {
+        let mut y = vec![0.0f32; count * self.output];
+        for &r in rows {
+            self.apply(&x[r * input..(r + 1) * input], &mut y[r * self.output..(r + 1) * self.output]);
+        }
+        y
+    }
+}
+
+/// `y += a x`.
+fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
+    for (y, x) in y.iter_mut().zip(x) {
+        *y += a * x;
+    }
+}
+
+/// `a · b`, summed in eight interleaved partial sums, then the rest in order.
+fn dot(a: &[f32], b: &[f32]) -> f32 {
+    let mut acc = [0.0f32; 8];
+    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
+        for l in 0..8 {
+            acc[l] += x[l] * y[l];
+        }
+    }
+    let done = a.len() / 8 * 8;
+    let mut tail = 0.0f32;
+    for (x, y) in a[done..].iter().zip(&b[done..]) {
+        tail += x * y;
+    }
+    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
+}
+
+/// `e^x` within two ulps of the correctly rounded value (Cephes' `expf`: `x = n ln 2 + r`,
+/// a degree-5 polynomial in `r`, then `2^n` from the exponent bits), for `x` at most 88;
+/// zero below -87. Basic arithmetic without branches, so a loop of it vectorizes, and the
+/// same bits on every platform.
+#[inline(always)]
+fn exp(x: f32) -> f32 {
+    const LOG2E: f32 = std::f32::consts::LOG2_E;
+    const ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer.
+    let clamped = x.clamp(-87.0, 88.0);
+    let shifted = clamped * LOG2E + ROUND;
+    let n = shifted - ROUND;
+    let r = clamped - n * 0.693_359_4 - n * -2.121_944_4e-4;
+    let p =
+        ((((1.987_569_1e-4 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r + 0.166_666_65) * r + 0.5;
+    let p = p * r * r + r + 1.0;
+    let scale = f32::from_bits((shifted.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127)) << 23);
+    let keep = if x >= -87.0 { 1.0 } else { 0.0 };
+    p * scale * keep
+}
+
+/// Softmax in place: `exp(x - max) / sum`.
+fn softmax(x: &mut [f32]) {
+    let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
+    for v in x.iter_mut() {
+        *v = exp(*v - max);
+    }
+    let sum: f32 = x.iter().sum();
+    for v in x.iter_mut() {
+        *v /= sum;
+    }
+}
+
+/// The decoder's inference weights on the host.
+pub(super) struct HostDecoder {
+    d_model: usize,
+    n_heads: usize,
+    uav_embedding: Linear,
+    pha_query: Option<Linear>,
+    /// Query, key, value and output of the team self-attention.
+    team: [Linear; 4],
+    /// Query and output of the cross-attention.
+    cross: [Linear; 2],
+    /// `[rounds, d_model]` inference statistics, row `r` for round `r + 1`, the last row
+    /// for every later round.
+    norm_mean: Vec<f32>,
+    norm_var: Vec<f32>,
+    norm_gamma: Vec<f32>,
+    norm_beta: Vec<f32>,
+    norm_epsilon: f32,
+    distance_prior: Option<[f32; 2]>,
+    tanh_clip: f32,
+}
+
+/// An encoding's tensors on the host, flattened.
+pub(super) struct HostEncoding {
+    nodes: usize,
+    /// `h_out`, `[batch, nodes, d_model]`.
+    embeddings: Vec<f32>,
+    /// `h_out` transposed, `[batch, d_model, nodes]`.
+    embeddings_t: Vec<f32>,
+    /// The cross-attention's keys, transposed, `[batch, heads, d_head, nodes]`.
+    keys_t: Vec<f32>,
+    /// The cross-attention's values, `[batch, heads, nodes, d_head]`.
+    values: Vec<f32>,
+    /// PHA's keys, `[batch, nodes, d_model]`.
+    pha_keys: Option<Vec<f32>>,
+    /// True for padding nodes, `[batch, nodes]`.
+    padding: Vec<bool>,
+    /// Coordinates `[batch, nodes, 2]` and distances to the base `[batch, nodes]`.
+    distances: Option<(Vec<f32>, Vec<f32>)>,
+}
+
+/// `[outer, rows, columns]` flattened, as `[outer, columns, rows]`.
+fn transpose(x: &[f32], rows: usize, columns: usize) -> Vec<f32> {
+    let mut out = vec![0.0f32; x.len()];
+    for (block, out) in x.chunks_exact(rows * columns).zip(out.chunks_exact_mut(rows * columns)) {
+        for r in 0..rows {
+            for c in 0..columns {
+                out[c * rows + r] = block[r * columns + c];
+            }
+        }
+    }
+    out
+}
+
+/// Where a linear map's tensors come back in a [`Reads`].
+struct LinearAt {
+    weight: usize,
+    bias: Option<usize>,
+    output: usize,
+}
+
+fn push_linear(reads: &mut Reads, linear: LinearWeights) -> LinearAt {
+    let output = linear.weight.dims()[1];
+    LinearAt { weight: reads.push(linear.weight), bias: linear.bias.map(|b| reads.push(b)), output }
+}
+
+fn take_linear(values: &mut [Vec<f32>], at: &LinearAt) -> Linear {
+    Linear {
+        weight: std::mem::take(&mut values[at.weight]),
+        bias: at.bias.map(|b| std::mem::take(&mut values[b])),
+        output: at.output,
+    }
+}
+
+/// Where an encoding's tensors come back in a [`Reads`], and its shape.
+struct EncodingAt {
+    shape: [usize; 4],
+    embeddings: usize,
+    keys: usize,
+    values: usize,
+    pha_keys: Option<usize>,
+    padding: usize,
+    distances: Option<(usize, usize)>,
+}
+
+fn push_encoding(reads: &mut Reads, encoded: &EncodedNodes) -> EncodingAt {
+    let (keys, values) = encoded.cross_parts();
+    let [batch, heads, nodes, d_head] = keys.dims();
+    EncodingAt {
+        shape: [batch, heads, nodes, d_head],
+        embeddings: reads.push(encoded.nodes.clone()),
+        keys: reads.push(keys),
+        values: reads.push(values),
+        pha_keys: encoded.pha_keys().map(|k| reads.push(k.clone())),
+        padding: reads.push(encoded.padding.clone().float()),
+        distances: encoded.distances().map(|(p, b)| (reads.push(p.clone()), reads.push(b.clone()))),
+    }
+}
+
+fn take_encoding(values: &mut [Vec<f32>], at: &EncodingAt) -> HostEncoding {
+    let [_, heads, nodes, d_head] = at.shape;
+    let mut take = |i: usize| std::mem::take(&mut values[i]);
+    let embeddings = take(at.embeddings);
+    HostEncoding {
+        nodes,
+        embeddings_t: transpose(&embeddings, nodes, heads * d_head),
+        embeddings,
+        keys_t: transpose(&take(at.keys), nodes, d_head),
+        values: take(at.values),
+        pha_keys: at.pha_keys.map(&mut take),
+        padding: take(at.padding).into_iter().map(|p| p != 0.0).collect(),
+        distances: at.distances.map(|(p, b)| (take(p), take(b))),
+    }
+}
+
+impl HostEncoding {
+    /// Reads an encoding back (one read).
+    pub(super) async fn read(encoded: &EncodedNodes) -> Result<Self, DecodeError> {
+        let mut reads = Reads::default();
+        let at = push_encoding(&mut reads, encoded);
+        Ok(take_encoding(&mut reads.read().await?, &at))
+    }
+}
+
+impl HostDecoder {
+    /// Reads the decoder's inference weights and an encoding back, in one read.
+    pub(super) async fn read(
+        weights: RoundWeights,
+        d_model: usize,
+        encoded: &EncodedNodes,
+    ) -> Result<(Self, HostEncoding), DecodeError> {
+        let mut reads = Reads::default();
+        let uav_embedding = push_linear(&mut reads, weights.uav_embedding);
+        let pha_query = weights.pha_query.map(|l| push_linear(&mut reads, l));
+        let team = weights.team.map(|l| push_linear(&mut reads, l));
+        let cross = weights.cross.map(|l| push_linear(&mut reads, l));
+        let norm = [weights.norm_mean, weights.norm_var].map(|t| reads.push(t));
+        let affine = [weights.norm_gamma, weights.norm_beta].map(|t| reads.push(t));
+        let prior = weights.distance_prior.map(|t| reads.push(t));
+        let encoding = push_encoding(&mut reads, encoded);
+        let mut values = reads.read().await?;
+        let decoder = HostDecoder {
+            d_model,
+            n_heads: weights.n_heads,
+            uav_embedding: take_linear(&mut values, &uav_embedding),
+            pha_query: pha_query.map(|at| take_linear(&mut values, &at)),
+            team: team.map(|at| take_linear(&mut values, &at)),
+            cross: cross.map(|at| take_linear(&mut values, &at)),
+            norm_mean: std::mem::take(&mut values[norm[0]]),
+            norm_var: std::mem::take(&mut values[norm[1]]),
+            norm_gamma: std::mem::take(&mut values[affine[0]]),
+            norm_beta: std::mem::take(&mut values[affine[1]]),
+            norm_epsilon: weights.norm_epsilon as f32,
+            distance_prior: prior.map(|at| [values[at][0], values[at][1]]),
+            tanh_clip: weights.tanh_clip as f32,
+        };
+        Ok((decoder, take_encoding(&mut values, &encoding)))
+    }
+
+    /// The round's compatibility logits, `[batch, uavs, nodes]` flattened, as
+    /// [`Decoder::forward`](crate::model::decoder::Decoder::forward) computes them at
+    /// inference, at every feasible pair; elsewhere they are zero (the pickers mask them).
+    /// A batch element with no feasible pair (an episode that is over) is skipped.
+    pub(super) fn logits(
+        &self,
+        encoding: &HostEncoding,
+        data: &RoundData,
+        round: usize,
+        [batch, uavs, nodes]: [usize; 3],
+    ) -> Vec<f32> {
+        debug_assert_eq!(encoding.nodes, nodes);
+        let mut logits = vec![0.0f32; batch * uavs * nodes];
+        for (b, out) in logits.chunks_exact_mut(uavs * nodes).enumerate() {
+            let feasible = &data.feasible[b * uavs * nodes..(b + 1) * uavs * nodes];
+            if feasible.contains(&true) {
+                let element = Element { encoding, data, b, uavs, nodes, d: self.d_model };
+                self.element(&element, round, out);
+            }
+        }
+        logits
+    }
+
+    /// One batch element's logits, `[uavs, nodes]` flattened into `out`.
+    fn element(&self, e: &Element<'_>, round: usize, out: &mut [f32]) {
+        let (d, uavs, nodes) = (e.d, e.uavs, e.nodes);
+        let live: Vec<usize> = (0..uavs).filter(|&u| !e.data.uav_padding[e.b * uavs + u]).collect();
+        let states = &e.data.uav_state[e.b * uavs * 3..(e.b + 1) * uavs * 3];
+
+        // The UAV embeddings, with PHA's context added to each.
+        let mut team_in = self.uav_embedding.apply_rows(states, 3, &live, uavs);
+        if let (Some(query), Some(keys)) = (&self.pha_query, &e.encoding.pha_keys) {
+            for &u in &live {
+                let context = self.history_context(e, query, keys, u);
+                for (x, c) in team_in[u * d..(u + 1) * d].iter_mut().zip(&context) {
+                    *x += c;
+                }
+            }
+        }
+
+        // The team self-attention among the UAVs that exist, the residual, then the norm.
+        let [q, k, v] = [0, 1, 2].map(|i| self.team[i].apply_rows(&team_in, d, &live, uavs));
+        let heads = self.n_heads;
+        let d_head = d / heads;
+        let head_scale = (d_head as f32).sqrt();
+        let mut context = vec![0.0f32; uavs * d];
+        let head = |u: usize, h: usize| (u * d + h * d_head)..(u * d + (h + 1) * d_head);
+        for &u in &live {
+            for h in 0..heads {
+                let mut weights: Vec<f32> =
+                    live.iter().map(|&w| dot(&q[head(u, h)], &k[head(w, h)]) / head_scale).collect();
+                softmax(&mut weights);
+                let out = &mut context[head(u, h)];
+                for (&weight, &w) in weights.iter().zip(&live) {
+                    axpy(out, weight, &v[head(w, h)]);
+                }
+            }
+        }
+        let team = self.team[3].apply_rows(&context, d, &live, uavs);
+        let rows = self.norm_mean.len() / d;
+        let row = round.clamp(1, rows) - 1;
+        let (mean, var) = (&self.norm_mean[row * d..(row + 1) * d], &self.norm_var[row * d..(row + 1) * d]);
+        let mut normed = vec![0.0f32; uavs * d];
+        for &u in &live {
+            for f in 0..d {
+                let x = team[u * d + f] + team_in[u * d + f];
+                normed[u * d + f] =
+                    (x - mean[f]) / (var[f] + self.norm_epsilon).sqrt() * self.norm_gamma[f] + self.norm_beta[f];
+            }
+        }
+
+        // The cross-attention to the nodes that are not padding, then the clipped logits.
+        let cross_q = self.cross[0].apply_rows(&normed, d, &live, uavs);
+        let padding = &e.encoding.padding[e.b * nodes..(e.b + 1) * nodes];
+        let mut attended = vec![0.0f32; uavs * d];
+        let mut weights = vec![0.0f32; nodes];
+        for &u in &live {
+            for h in 0..heads {
+                let query = &cross_q[head(u, h)];
+                let at = (e.b * heads + h) * d_head * nodes;
+                weights.fill(0.0);
+                for (c, &qc) in query.iter().enumerate() {
+                    axpy(&mut weights, qc, &e.encoding.keys_t[at + c * nodes..at + (c + 1) * nodes]);
+                }
+                for (w, &pad) in weights.iter_mut().zip(padding) {
+                    *w = if pad { f32::NEG_INFINITY } else { *w / head_scale };
+                }
+                softmax(&mut weights);
+                let out = &mut attended[head(u, h)];
+                let values = &e.encoding.values[at..at + nodes * d_head];
+                for (&weight, row) in weights.iter().zip(values.chunks_exact(d_head)) {
+                    axpy(out, weight, row);
+                }
+            }
+        }
+        let glimpse = self.cross[1].apply_rows(&attended, d, &live, uavs);
+        let scale = (d as f32).sqrt();
+        let transposed = &e.encoding.embeddings_t[e.b * d * nodes..(e.b + 1) * d * nodes];
+        let mut scores = vec![0.0f32; nodes];
+        for &u in &live {
+            scores.fill(0.0);
+            for (g, column) in glimpse[u * d..(u + 1) * d].iter().zip(transposed.chunks_exact(nodes)) {
+                axpy(&mut scores, *g, column);
+            }
+            let open_to = e.feasible(u);
+            let bias = self.prior_bias(e, u);
+            let row = &mut out[u * nodes..(u + 1) * nodes];
+            for j in (0..nodes).filter(|&j| open_to[j]) {
+                let logit = libm::tanhf(scores[j] / scale) * self.tanh_clip;
+                row[j] = match &bias {
+                    Some(bias) => logit + bias[j],
+                    None => logit,
+                };
+            }
+        }
+    }
+
+    /// PHA's context for UAV `u`: its query is the feature-wise maximum of the embeddings
+    /// of its feasible tasks (the base excluded; zeros when there are none), and it attends
+    /// over the nodes of its history.
+    fn history_context(&self, e: &Element<'_>, query: &Linear, keys: &[f32], u: usize) -> Vec<f32> {
+        let (d, nodes) = (e.d, e.nodes);
+        let open_to = e.feasible(u);
+        let mut pooled = vec![f32::NEG_INFINITY; d];
+        let mut any = false;
+        for j in (1..nodes).filter(|&j| open_to[j]) {
+            any = true;
+            for (p, &x) in pooled.iter_mut().zip(e.embedding(j)) {
+                *p = p.max(x);
+            }
+        }
+        if !any {
+            pooled.fill(0.0);
+        }
+        let mut q = vec![0.0f32; d];
+        query.apply(&pooled, &mut q);
+        let history = &e.data.history[(e.b * e.uavs + u) * nodes..(e.b * e.uavs + u + 1) * nodes];
+        let visited: Vec<usize> = (0..nodes).filter(|&j| history[j]).collect();
+        let scale = (d as f32).sqrt();
+        let at = |j: usize| (e.b * nodes + j) * d..(e.b * nodes + j + 1) * d;
+        let mut weights: Vec<f32> = visited.iter().map(|&j| dot(&q, &keys[at(j)]) / scale).collect();
+        softmax(&mut weights);
+        let mut context = vec![0.0f32; d];
+        for (&weight, &j) in weights.iter().zip(&visited) {
+            axpy(&mut context, weight, e.embedding(j));
+        }
+        context
+    }
+
+    /// The distance prior's bias for UAV `u`, `[nodes]`, where it may go (see
+    /// [`DistancePrior`](crate::model::decoder::DistancePrior)): each task's penalty less
+    /// that of the UAV's least penalized feasible task, zero at the base.
+    fn prior_bias(&self, e: &Element<'_>, u: usize) -> Option<Vec<f32>> {
+        let ([w_leg, w_range], (positions, to_base)) = (self.distance_prior?, e.encoding.distances.as_ref()?);
+        let (b, nodes) = (e.b, e.nodes);
+        let state = &e.data.uav_state[(b * e.uavs + u) * 3..(b * e.uavs + u + 1) * 3];
+        let open_to = e.feasible(u);
+        let remaining = state[2].max(1e-3);
+        let mut penalty = vec![0.0f32; nodes];
+        let mut best = f32::NEG_INFINITY;
+        for j in (1..nodes).filter(|&j| open_to[j]) {
+            let (dx, dy) = (state[0] - positions[(b * nodes + j) * 2], state[1] - positions[(b * nodes + j) * 2 + 1]);
+            let leg = (dx * dx + dy * dy).sqrt();
+            let share = (leg + to_base[b * nodes + j]) / remaining;
+            penalty[j] = -(leg * w_leg + share * w_range);
+            best = best.max(penalty[j]);
+        }
+        if best == f32::NEG_INFINITY {
+            best = 0.0;
+        }
+        for p in penalty.iter_mut().skip(1) {
+            *p -= best;
+        }
+        penalty[0] = 0.0;
+        Some(penalty)
+    }
+}
+
+/// One batch element of a round: its encoding, the round's inputs, and the shapes.
+struct Element<'a> {
+    encoding: &'a HostEncoding,
+    data: &'a RoundData,
+    b: usize,
+    uavs: usize,
+    nodes: usize,
+    d: usize,
+}
+
+impl Element<'_> {
+    /// Node `j`'s embedding, `[d_model]`.
+    fn embedding(&self, j: usize) -> &[f32] {
+        let at = (self.b * self.nodes + j) * self.d;
+        &self.encoding.embeddings[at..at + self.d]
+    }
+
+    /// Where UAV `u` may go, `[nodes]`.
+    fn feasible(&self, u: usize) -> &[bool] {
+        let at = (self.b * self.uavs + u) * self.nodes;
+        &self.data.feasible[at..at + self.nodes]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use burn::module::{Param, RunningState};
+    use burn::prelude::*;
+    use burn::tensor::Distribution;
+
+    use super::super::{block_on, encode_episodes, Decoding, Selection};
+    use super::*;
+    use crate::generator::{generate, GeneratorConfig, Structure};
+    use crate::instance::Instance;
+    use crate::mdp::{Env, EnvOptions};
+    use crate::model::decoder::RoundNorm;
+    use crate::model::features::round_data;
+    use crate::model::{PolicyConfig, PolicyNetwork, Variant};
+
+    /// Small networks of every decoder the variants build: PHA or not, the distance prior
+    /// or not, per-round statistics or not (made up, as calibration would leave them).
+    fn networks(device: &Device) -> Vec<(String, PolicyConfig, PolicyNetwork)> {
+        let mut out = Vec::new();
+        for (variant, prior, by_round) in [
+            (Variant::C2tJa, true, false),
+            (Variant::C2tJa, false, true),
+            (Variant::NoPha, true, false),
+            (Variant::AmJoint, false, false),
+        ] {
+            let config = PolicyConfig::variant(variant)
+                .with_d_model(32)
+                .with_n_heads(4)
+                .with_d_ff(32)
+                .with_n_layers(1)
+                .with_distance_prior(Some(prior));
+            let mut network = config.init(device).unwrap();
+            // A fresh norm is the identity; these statistics and this scale and shift are not.
+            let norm = network.decoder.batch_norm_mut();
+            norm.gamma = Param::from_tensor(Tensor::random([32], Distribution::Uniform(0.5, 1.5), device));
+            norm.beta = Param::from_tensor(Tensor::random([32], Distribution::Normal(0.0, 0.3), device));
+            norm.running_mean = RunningState::new(Tensor::random([32], Distribution::Normal(0.0, 0.5), device));
+            norm.running_var = RunningState::new(Tensor::random([32], Distribution::Uniform(0.5, 2.0), device));
+            if by_round {
+                let mean = Tensor::<2>::random([3, 32], Distribution::Normal(0.0, 0.5), device);
+                let var = Tensor::<2>::random([3, 32], Distribution::Uniform(0.5, 2.0), device);
+                network.decoder.set_round_norm(Some(RoundNorm::from_statistics(mean, var)));
+            }
+            out.push((format!("{variant:?}, prior {prior}, by round {by_round}"), config, network));
+        }
+        out
+    }
+
+    /// A batch of mixed sizes (the smaller padded), one instance of each structure.
+    fn batch() -> Vec<Instance> {
+        (0..4)
+            .map(|i| {
+                generate(&GeneratorConfig::new(Structure::ALL[i], 6 + 5 * i, 2 + i % 3, 1.8), 21, i as u64).unwrap()
+            })
+            .collect()
+    }
+
+    /// The host's logits are burn's at every feasible pair, to rounding, round after round
+    /// of episodes played by the host's own greedy picks, for every kind of decoder, under
+    /// full information and partial observability.
+    #[test]
+    fn host_logits_are_the_decoders() {
+        let device = Device::flex();
+        let instances = batch();
+        for (name, config, network) in networks(&device) {
+            for options in [EnvOptions::default(), EnvOptions { perception_radius: Some(0.4) }] {
+                let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, options)).collect();
+                let refs: Vec<&Instance> = instances.iter().collect();
+                let (batch, nodes, uavs) = super::super::batch_shape(&refs).unwrap();
+                let mut round = 0;
+                while !envs.iter().all(Env::is_done) && round < 12 {
+                    round += 1;
+                    let (encoded, _) = encode_episodes(&network, &config, &envs, &device);
+                    let weights = network.decoder.round_weights();
+                    let (host, encoding) =
+                        block_on(HostDecoder::read(weights, network.decoder.d_model(), &encoded)).unwrap();
+                    let data = round_data(&envs, uavs, nodes);
+                    let ours = host.logits(&encoding, &data, round, [batch, uavs, nodes]);
+                    let inputs = data.to_tensors(round, batch, uavs, nodes, &device);
+                    let theirs = network.round(&encoded, inputs).logits.into_data().try_to_vec::<f32>().unwrap();
+                    for (k, (&a, &b)) in ours.iter().zip(&theirs).enumerate() {
+                        if data.feasible[k] {
+                            assert!(
+                                (a - b).abs() <= 1e-4,
+                                "{name}, {options:?}, round {round}, entry {k}: {a} against {b}"
+                            );
+                        }
+                    }
+                    let choices = super::super::allocate_on_host(
+                        &ours,
+                        &data.feasible,
+                        [batch, uavs, nodes],
+                        Selection::Greedy,
+                        &mut None,
+                        true,
+                    );
+                    super::super::apply_round(&mut envs, &choices, uavs, nodes).unwrap();
+                }
+                assert!(round > 1, "{name}: the episodes last more than a round");
+            }
+        }
+    }
+
+    /// Decoding with the rounds on the host gives the plans of decoding with burn's rounds,
+    /// greedy and sampled, with and without `return_when_stuck`, under full information and
+    /// partial observability, for every kind of decoder.
+    #[test]
+    fn host_rounds_give_the_plans_of_burns_rounds() {
+        let device = Device::flex();
+        let instances = batch();
+        let refs: Vec<&Instance> = instances.iter().collect();
+        for (name, config, network) in networks(&device) {
+            for stuck in [false, true] {
+                let config = config.clone().with_return_when_stuck(Some(stuck));
+                for options in [EnvOptions::default(), EnvOptions { perception_radius: Some(0.4) }] {
+                    for selection in [Selection::Greedy, Selection::Sample(5)] {
+                        let decoding =
+                            Decoding::new(&network, &config, &device).env(options).selection(selection).scored(false);
+                        let plans = |host: bool| -> Vec<crate::plan::Plan> {
+                            let decoded = decoding.host_rounds(host).run(&refs).unwrap();
+                            decoded.rollouts.into_iter().map(|r| r.plan).collect()
+                        };
+                        assert_eq!(plans(true), plans(false), "{name}, stuck {stuck}, {options:?}, {selection:?}");
+                    }
+                }
+            }
+        }
+    }
+
+    /// The host's `exp` is within two ulps of `libm`'s across the range softmax uses, and
+    /// zero far below it.
+    #[test]
+    fn exp_is_within_two_ulps_of_libm() {
+        let mut x = -87.0f32;
+        while x <= 10.0 {
+            let (ours, reference) = (exp(x), libm::expf(x));
+            let ulps = (ours.to_bits() as i64 - reference.to_bits() as i64).abs();
+            assert!(ulps <= 2, "exp({x}) = {ours}, libm {reference}: {ulps} ulps apart");
+            x += 0.0137;
+        }
+        assert_eq!(exp(-100.0), 0.0);
+        assert_eq!(exp(f32::NEG_INFINITY), 0.0);
+        assert_eq!(exp(0.0), 1.0);
+    }
+}
