@@ -470,11 +470,10 @@ impl Element<'_> {
 
 #[cfg(test)]
 mod tests {
-    use burn::module::{Param, RunningState};
+    use burn::module::{Module, ModuleMapper, Param, RunningState};
     use burn::prelude::*;
-    use burn::tensor::Distribution;
 
-    use super::super::{block_on, encode_episodes, Decoding, Selection};
+    use super::super::{allocate_on_host, apply_round, block_on, encode_episodes, Selection};
     use super::*;
     use crate::generator::{generate, GeneratorConfig, Structure};
     use crate::instance::Instance;
@@ -482,11 +481,42 @@ mod tests {
     use crate::model::decoder::RoundNorm;
     use crate::model::features::round_data;
     use crate::model::{PolicyConfig, PolicyNetwork, Variant};
+    use crate::rng::Rng;
+
+    /// Replaces every float tensor of a module with values from the core's seeded generator
+    /// (variances positive), so that a test's network is the same on every run whatever
+    /// other tests draw meanwhile.
+    struct Seeded(Rng, Vec<String>);
+
+    impl Seeded {
+        fn tensor<const D: usize>(&mut self, shape: [usize; D], low: f64, high: f64, device: &Device) -> Tensor<D> {
+            let values: Vec<f32> = (0..shape.iter().product()).map(|_| self.0.uniform(low, high) as f32).collect();
+            Tensor::from_data(TensorData::new(values, shape), device)
+        }
+    }
+
+    impl ModuleMapper for Seeded {
+        fn enter_module(&mut self, name: &str, _: &str) {
+            self.1.push(name.to_string());
+        }
+
+        fn exit_module(&mut self, _: &str, _: &str) {
+            self.1.pop();
+        }
+
+        fn map_float<const D: usize>(&mut self, param: Param<Tensor<D>>) -> Param<Tensor<D>> {
+            let (id, tensor, _) = param.consume();
+            let device = tensor.device();
+            let (low, high) = if self.1.last().is_some_and(|n| n.contains("var")) { (0.5, 2.0) } else { (-0.4, 0.4) };
+            Param::initialized(id, self.tensor(tensor.dims(), low, high, &device))
+        }
+    }
 
     /// Small networks of every decoder the variants build: PHA or not, the distance prior
     /// or not, per-round statistics or not (made up, as calibration would leave them).
     fn networks(device: &Device) -> Vec<(String, PolicyConfig, PolicyNetwork)> {
         let mut out = Vec::new();
+        let mut seeded = Seeded(Rng::seed_from(31), Vec::new());
         for (variant, prior, by_round) in [
             (Variant::C2tJa, true, false),
             (Variant::C2tJa, false, true),
@@ -499,16 +529,14 @@ mod tests {
                 .with_d_ff(32)
                 .with_n_layers(1)
                 .with_distance_prior(Some(prior));
-            let mut network = config.init(device).unwrap();
-            // A fresh norm is the identity; these statistics and this scale and shift are not.
+            let mut network = config.init(device).unwrap().map(&mut seeded);
+            // Running statistics are not parameters: these replace a fresh norm's identity.
             let norm = network.decoder.batch_norm_mut();
-            norm.gamma = Param::from_tensor(Tensor::random([32], Distribution::Uniform(0.5, 1.5), device));
-            norm.beta = Param::from_tensor(Tensor::random([32], Distribution::Normal(0.0, 0.3), device));
-            norm.running_mean = RunningState::new(Tensor::random([32], Distribution::Normal(0.0, 0.5), device));
-            norm.running_var = RunningState::new(Tensor::random([32], Distribution::Uniform(0.5, 2.0), device));
+            norm.running_mean = RunningState::new(seeded.tensor([32], -0.5, 0.5, device));
+            norm.running_var = RunningState::new(seeded.tensor([32], 0.5, 2.0, device));
             if by_round {
-                let mean = Tensor::<2>::random([3, 32], Distribution::Normal(0.0, 0.5), device);
-                let var = Tensor::<2>::random([3, 32], Distribution::Uniform(0.5, 2.0), device);
+                let mean = seeded.tensor([3, 32], -0.5, 0.5, device);
+                let var = seeded.tensor([3, 32], 0.5, 2.0, device);
                 network.decoder.set_round_norm(Some(RoundNorm::from_statistics(mean, var)));
             }
             out.push((format!("{variant:?}, prior {prior}, by round {by_round}"), config, network));
@@ -526,75 +554,74 @@ mod tests {
     }
 
     /// The host's logits are burn's at every feasible pair, to rounding, round after round
-    /// of episodes played by the host's own greedy picks, for every kind of decoder, under
-    /// full information and partial observability.
+    /// of episodes played by the host's own picks, for every kind of decoder, greedy and
+    /// sampled, with and without `return_when_stuck`, under full information and partial
+    /// observability; and the host's picks are those burn's logits give, except where two
+    /// pairs tie to rounding (where the two may break the tie differently, so that a plan
+    /// can differ from burn's without either pick being worse).
     #[test]
-    fn host_logits_are_the_decoders() {
+    fn host_rounds_are_burns_rounds_to_rounding() {
         let device = Device::flex();
         let instances = batch();
+        let refs: Vec<&Instance> = instances.iter().collect();
+        let (batch, nodes, uavs) = super::super::batch_shape(&refs).unwrap();
+        let shape = [batch, uavs, nodes];
+        let partial = EnvOptions { perception_radius: Some(0.4) };
+        let (mut rounds, mut ties) = (0, 0);
         for (name, config, network) in networks(&device) {
-            for options in [EnvOptions::default(), EnvOptions { perception_radius: Some(0.4) }] {
+            let cases = [EnvOptions::default(), partial].into_iter().flat_map(|options| {
+                [Selection::Greedy, Selection::Sample(5)]
+                    .into_iter()
+                    .flat_map(move |selection| [false, true].map(|stuck| (options, selection, stuck)))
+            });
+            for (options, selection, stuck) in cases {
+                let case = format!("{name}, {options:?}, {selection:?}, return_when_stuck {stuck}");
                 let mut envs: Vec<Env<'_>> = instances.iter().map(|i| Env::new(i, options)).collect();
-                let refs: Vec<&Instance> = instances.iter().collect();
-                let (batch, nodes, uavs) = super::super::batch_shape(&refs).unwrap();
+                let (mut ours_noise, mut theirs_noise) = (None, None);
                 let mut round = 0;
-                while !envs.iter().all(Env::is_done) && round < 12 {
+                while !envs.iter().all(Env::is_done) {
                     round += 1;
                     let (encoded, _) = encode_episodes(&network, &config, &envs, &device);
                     let weights = network.decoder.round_weights();
                     let (host, encoding) =
                         block_on(HostDecoder::read(weights, network.decoder.d_model(), &encoded)).unwrap();
                     let data = round_data(&envs, uavs, nodes);
-                    let ours = host.logits(&encoding, &data, round, [batch, uavs, nodes]);
+                    let ours = host.logits(&encoding, &data, round, shape);
                     let inputs = data.to_tensors(round, batch, uavs, nodes, &device);
                     let theirs = network.round(&encoded, inputs).logits.into_data().try_to_vec::<f32>().unwrap();
                     for (k, (&a, &b)) in ours.iter().zip(&theirs).enumerate() {
                         if data.feasible[k] {
-                            assert!(
-                                (a - b).abs() <= 1e-4,
-                                "{name}, {options:?}, round {round}, entry {k}: {a} against {b}"
-                            );
+                            assert!((a - b).abs() <= 1e-5, "{case}, round {round}, entry {k}: {a} against {b}");
                         }
                     }
-                    let choices = super::super::allocate_on_host(
-                        &ours,
-                        &data.feasible,
-                        [batch, uavs, nodes],
-                        Selection::Greedy,
-                        &mut None,
-                        true,
-                    );
-                    super::super::apply_round(&mut envs, &choices, uavs, nodes).unwrap();
-                }
-                assert!(round > 1, "{name}: the episodes last more than a round");
-            }
-        }
-    }
-
-    /// Decoding with the rounds on the host gives the plans of decoding with burn's rounds,
-    /// greedy and sampled, with and without `return_when_stuck`, under full information and
-    /// partial observability, for every kind of decoder.
-    #[test]
-    fn host_rounds_give_the_plans_of_burns_rounds() {
-        let device = Device::flex();
-        let instances = batch();
-        let refs: Vec<&Instance> = instances.iter().collect();
-        for (name, config, network) in networks(&device) {
-            for stuck in [false, true] {
-                let config = config.clone().with_return_when_stuck(Some(stuck));
-                for options in [EnvOptions::default(), EnvOptions { perception_radius: Some(0.4) }] {
-                    for selection in [Selection::Greedy, Selection::Sample(5)] {
-                        let decoding =
-                            Decoding::new(&network, &config, &device).env(options).selection(selection).scored(false);
-                        let plans = |host: bool| -> Vec<crate::plan::Plan> {
-                            let decoded = decoding.host_rounds(host).run(&refs).unwrap();
-                            decoded.rollouts.into_iter().map(|r| r.plan).collect()
-                        };
-                        assert_eq!(plans(true), plans(false), "{name}, stuck {stuck}, {options:?}, {selection:?}");
+                    let pick = |logits: &[f32], noise| {
+                        allocate_on_host(logits, &data.feasible, shape, selection, noise, stuck)
+                    };
+                    let (mine, burns) = (pick(&ours, &mut ours_noise), pick(&theirs, &mut theirs_noise));
+                    for b in 0..batch {
+                        let row = b * uavs..(b + 1) * uavs;
+                        let Some(k) = row.clone().find(|&k| mine[k] != burns[k]) else { continue };
+                        // The first pick on which they part: both pairs open, their logits
+                        // within rounding of each other under either computation.
+                        let (p, q) = (mine[k] as usize + b * uavs * nodes, burns[k] as usize + b * uavs * nodes);
+                        assert!(
+                            mine[k] >= 0 && burns[k] >= 0 && (ours[p] - ours[q]).abs() <= 1e-5,
+                            "{case}, round {round}, instance {b}: pick {} of the host against {} of burn",
+                            mine[k],
+                            burns[k]
+                        );
+                        ties += 1;
                     }
+                    apply_round(&mut envs, &mine, uavs, nodes).unwrap();
+                    rounds += 1;
                 }
+                // An untrained network sends its UAVs home at once unless the rule keeps them out.
+                assert!(round > 1 || !stuck, "{case}: the episodes last more than a round");
             }
         }
+        // Ties to rounding are rare.
+        eprintln!("{ties} ties to rounding in {rounds} rounds");
+        assert!(ties * 20 <= rounds, "{ties} ties in {rounds} rounds");
     }
 
     /// The host's `exp` is within two ulps of `libm`'s across the range softmax uses, and
