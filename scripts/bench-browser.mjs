@@ -38,7 +38,7 @@ async function measure(build) {
   const rows = await page.evaluate(async ({ sizes, instances, repeats, webgpu, build }) => {
     const core = await import(`/${build}/c2t_web.js`);
     await core.default();
-    const bytes = new Uint8Array(await (await fetch('/models/cpu-prior-c2t-ja/model.c2t')).arrayBuffer());
+    const bytes = new Uint8Array(await (await fetch('/models/cpu-labels-stuck-rl-c2t-ja/model.c2t')).arrayBuffer());
     const planner = await core.Planner.load(bytes, webgpu);
     // Warm-up: the browser compiles a large module with its baseline compiler first and
     // optimizes it in the background; plan until that is done rather than time the first.

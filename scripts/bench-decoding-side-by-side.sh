@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Two builds of `c2t` side by side on the index's C2T-JA:
+# Two builds of `c2t` side by side on models/cpu-prior-c2t-ja (the index's C2T-JA until 2026-12-21):
 #  1. the plans: every instance of seven families (20 to 60 each, seed 2026) solved greedily
 #     by both builds, the plans compared byte for byte;
 #  2. greedy decoding: `c2t eval --solver model` on 60 T200U6 instances (seed 3000) and 50

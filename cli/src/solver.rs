@@ -12,7 +12,7 @@ use c2t::{EnvOptions, LoadedModel, Plan, Solver, SolverName};
 use crate::files::{load_model, read_input};
 
 /// The shipped C2T-JA model, used by `--solver model` without `--model`.
-pub const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-prior-c2t-ja/model.c2t");
+pub const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
 
 #[derive(clap::Args)]
 pub struct SolverArgs {
@@ -20,7 +20,7 @@ pub struct SolverArgs {
     #[arg(long, default_value = "greedy", value_parser = SolverName::parse)]
     pub solver: SolverName,
     /// The model file for `--solver model` (a `.c2t` file); the shipped C2T-JA model,
-    /// models/cpu-prior-c2t-ja/model.c2t, by default.
+    /// models/cpu-labels-stuck-rl-c2t-ja/model.c2t, by default.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// With `--solver model`: also sample this many episodes and keep the best plan.

@@ -245,7 +245,7 @@ fn every_suite_runs_at_a_tiny_count() {
 /// that plan. The two ways of giving it time do not go together.
 #[test]
 fn a_models_plan_warm_starts_the_search() {
-    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-prior-c2t-ja/model.c2t");
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
     let methods =
         [format!("model:{model}"), format!("model:{model},then-search=0.02"), format!("model:{model},budget=0.05")];
     let mut args = vec!["bench", "--family", "T30U2@1.2", "--count", "4", "--json"];
