@@ -4,23 +4,27 @@
 //! are the same.
 //!
 //! ```text
-//! cargo run --release --example host_rounds -- MODEL PRESET COUNT [REPEATS]
+//! cargo run --release --example host_rounds -- MODEL PRESET COUNT [REPEATS [BATCH]]
 //! ```
+//!
+//! With BATCH, the instances are decoded BATCH at a time (as validation decodes them).
 
 use std::time::{Duration, Instant};
 
 use burn::prelude::*;
 use c2t::generator::{generate, Preset};
+use c2t::instance::Instance;
 use c2t::model::decode::Decoding;
 use c2t::model::features::node_inputs;
 use c2t::model::store::from_bytes;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let (model, preset, count, repeats) = match args.as_slice() {
-        [m, p, c] => (m, p, c.parse::<usize>()?, 3),
-        [m, p, c, r] => (m, p, c.parse::<usize>()?, r.parse::<usize>()?),
-        _ => return Err("usage: host_rounds MODEL PRESET COUNT [REPEATS]".into()),
+    let (model, preset, count, repeats, batch) = match args.as_slice() {
+        [m, p, c] => (m, p, c.parse::<usize>()?, 3, 1),
+        [m, p, c, r] => (m, p, c.parse::<usize>()?, r.parse::<usize>()?, 1),
+        [m, p, c, r, b] => (m, p, c.parse::<usize>()?, r.parse::<usize>()?, b.parse::<usize>()?.max(1)),
+        _ => return Err("usage: host_rounds MODEL PRESET COUNT [REPEATS [BATCH]]".into()),
     };
     let device = Device::flex();
     let (header, network) = from_bytes(&std::fs::read(model)?, &device)?;
@@ -30,18 +34,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut times = [Duration::ZERO; 3];
     let mut differ = 0;
     for _ in 0..repeats {
-        for instance in &instances {
+        for chunk in instances.chunks(batch) {
+            let refs: Vec<&Instance> = chunk.iter().collect();
             let mut plans = Vec::new();
             for (k, host) in [true, false].into_iter().enumerate() {
                 let start = Instant::now();
-                let decoded =
-                    Decoding::new(&network, &config, &device).scored(false).host_rounds(host).run(&[instance])?;
+                let decoded = Decoding::new(&network, &config, &device).scored(false).host_rounds(host).run(&refs)?;
                 times[k] += start.elapsed();
-                plans.push(decoded.rollouts.into_iter().next().map(|r| r.plan));
+                plans.push(decoded.rollouts.into_iter().map(|r| r.plan).collect::<Vec<_>>());
             }
-            differ += usize::from(plans[0] != plans[1]);
+            differ += plans[0].iter().zip(&plans[1]).filter(|(a, b)| a != b).count();
             let start = Instant::now();
-            let inputs = node_inputs(&[instance], None, config.channel_hops(), instance.num_nodes(), &device);
+            let nodes = chunk.iter().map(Instance::num_nodes).max().unwrap_or(1);
+            let inputs = node_inputs(&refs, None, config.channel_hops(), nodes, &device);
             let (encoded, _) = network.encode(&inputs);
             let _ = encoded.nodes.into_data();
             times[2] += start.elapsed();
