@@ -5,10 +5,11 @@
 //! joint action is picked pair by pair (masking the chosen UAV, and the chosen task unless
 //! it is the base), and the chosen pairs are applied by the MDP. Scored or inspected
 //! decoding picks on the device and reads the chosen pairs back; decoding for the plans
-//! alone reads the logits back and picks on the host, the same pairs by the same
-//! arithmetic. So the tensors never decide feasibility in f32: every plan is the core's
-//! and passes the validator by construction, and a batch leaves the device once per
-//! round.
+//! alone picks on the host, the same pairs by the same arithmetic, from logits computed on
+//! the host (`host`: the decoder's weights and the encoding read back once) or, on an
+//! autodiff device, read back from burn's round. So the tensors never decide feasibility
+//! in f32: every plan is the core's and passes the validator by construction, and a batch
+//! leaves the device once per round at most.
 //!
 //! [`decode_on_device`] keeps the environment on the device instead
 //! ([`super::tensor_env::TensorEnv`]): a round reads back only whether every episode is
@@ -22,6 +23,7 @@
 //!
 //! This module holds the loop and the picking; beside it:
 //! - `device`: [`decode_on_device`], the environment on the device;
+//! - `host`: the decoder's inference round on the host, for decoding the plans alone;
 //! - `teacher`: scoring a teacher's plan for imitation, round by round or side by side;
 //! - `inspect`: what the inspection shows ([`Inspection`]);
 //! - `read`: one read-back per round;
