@@ -51,6 +51,10 @@ pub struct BenchArgs {
     /// Seed of the instances (each family draws instances 0..count of this seed).
     #[arg(long, default_value_t = 2026)]
     seed: u64,
+    /// Also compare every method with the one of this label, instance by instance: the mean
+    /// difference of their ATCR with its 95% interval, and the instances each is ahead on.
+    #[arg(long, value_name = "LABEL")]
+    paired_against: Option<String>,
     /// Print JSON instead of Markdown.
     #[arg(long)]
     json: bool,
@@ -158,6 +162,7 @@ fn measure(family: &Family, instances: &[Instance], method: &Method, solver: &So
         seconds: Summary::of(&seconds),
         gap: 0.0,
         failed,
+        per_instance: atcr,
     })
 }
 
@@ -181,6 +186,9 @@ pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
         }
     }
     methods.extend(args.solvers.iter().cloned());
+    if let Some(label) = &args.paired_against {
+        c2t::bench::check_against(methods.iter().map(|m| m.label.as_str()), label).context("--paired-against")?;
+    }
     let solvers = methods.iter().map(|m| solver_of(m, device)).collect::<Result<Vec<_>>>()?;
     let mut rows = Vec::new();
     for family in &families {
@@ -198,13 +206,21 @@ pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
                 seconds: Summary::of(&[]),
                 gap: 0.0,
                 failed: Some(reason.clone()),
+                per_instance: Vec::new(),
             });
         }
     }
     c2t::bench::fill_gaps(&mut rows);
+    let paired = match &args.paired_against {
+        Some(label) => Some(c2t::bench::paired(&rows, label).context("--paired-against")?),
+        None => None,
+    };
     let machine = machine(device);
     if args.json {
-        let out = serde_json::json!({ "suite": args.suite.map(|s| s.name()), "count": count, "seed": args.seed, "machine": machine, "rows": rows });
+        let mut out = serde_json::json!({ "suite": args.suite.map(|s| s.name()), "count": count, "seed": args.seed, "machine": machine, "rows": rows });
+        if let Some(paired) = &paired {
+            out["paired"] = serde_json::to_value(paired)?;
+        }
         println!("{}", serde_json::to_string_pretty(&out)?);
     } else {
         if let Some(suite) = args.suite {
@@ -219,6 +235,9 @@ pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
             );
         }
         print!("{}", c2t::bench::markdown(&rows));
+        if let Some(paired) = &paired {
+            print!("\n{}", c2t::bench::paired_markdown(paired));
+        }
     }
     Ok(())
 }

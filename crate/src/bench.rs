@@ -437,6 +437,89 @@ pub struct BenchRow {
     /// Why the method has no results on this family (it refused the instances).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub failed: Option<String>,
+    /// Each instance's ATCR, in instance order (for [`paired`]).
+    #[serde(skip)]
+    pub per_instance: Vec<f64>,
+}
+
+/// One method against another on the same instances of a family: the mean of the
+/// per-instance differences of their ATCR with its 95% interval, and on how many instances
+/// the method is ahead, level and behind. Two methods scored on the same instances share
+/// much of their spread, so this interval is narrower than the two unpaired ones and says
+/// whether a gap between them is more than noise.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PairedRow {
+    pub family: String,
+    pub method: String,
+    /// The method it is compared with.
+    pub against: String,
+    /// The method's ATCR less the other's, in points, instance by instance.
+    pub difference: Summary,
+    pub ahead: usize,
+    pub level: usize,
+    pub behind: usize,
+}
+
+/// Why a paired comparison cannot be made.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum PairedError {
+    #[error("no method is labelled {label:?} (the methods are: {methods})")]
+    UnknownMethod { label: String, methods: String },
+}
+
+/// Whether `against` is one of the method labels `labels`, so that a run can refuse a
+/// paired comparison before it measures anything.
+pub fn check_against<'a>(labels: impl IntoIterator<Item = &'a str>, against: &str) -> Result<(), PairedError> {
+    let mut methods: Vec<&str> = Vec::new();
+    for label in labels {
+        if label == against {
+            return Ok(());
+        }
+        if !methods.contains(&label) {
+            methods.push(label);
+        }
+    }
+    Err(PairedError::UnknownMethod { label: against.to_string(), methods: methods.join(", ") })
+}
+
+/// Every method of each family against the one labelled `against`, on the instances both
+/// solved (a method that refused a family's instances has no row there).
+pub fn paired(rows: &[BenchRow], against: &str) -> Result<Vec<PairedRow>, PairedError> {
+    check_against(rows.iter().map(|r| r.method.as_str()), against)?;
+    let mut out = Vec::new();
+    for base in rows.iter().filter(|r| r.method == against && r.failed.is_none()) {
+        for row in rows.iter().filter(|r| r.family == base.family && r.method != against && r.failed.is_none()) {
+            let differences: Vec<f64> = row.per_instance.iter().zip(&base.per_instance).map(|(a, b)| a - b).collect();
+            let count = |keep: fn(f64) -> bool| differences.iter().filter(|&&d| keep(d)).count();
+            out.push(PairedRow {
+                family: row.family.clone(),
+                method: row.method.clone(),
+                against: against.to_string(),
+                difference: Summary::of(&differences),
+                ahead: count(|d| d > 0.0),
+                level: count(|d| d == 0.0),
+                behind: count(|d| d < 0.0),
+            });
+        }
+    }
+    Ok(out)
+}
+
+/// The paired comparisons as Markdown.
+pub fn paired_markdown(rows: &[PairedRow]) -> String {
+    let mut text = String::from(
+        "| Instance | Method | Against | ATCR difference (points) | Ahead / level / behind |\n|---|---|---|---|---|\n",
+    );
+    let mut last = "";
+    for row in rows {
+        let family = if row.family == last { "" } else { row.family.as_str() };
+        last = &row.family;
+        text += &format!(
+            "| {family} | {} | {} | {:+.3} ± {:.3} | {} / {} / {} |\n",
+            row.method, row.against, row.difference.mean, row.difference.ci95, row.ahead, row.level, row.behind
+        );
+    }
+    text
 }
 
 /// Fills in the gaps: within each family, relative to the highest mean ATCR.
@@ -509,6 +592,43 @@ mod tests {
         }
     }
 
+    /// A paired comparison is the summary of the instance-by-instance differences, family
+    /// by family, against the named method only; it counts wins, ties and losses; a method
+    /// that failed a family has no row there; an unknown label names the methods there are.
+    #[test]
+    fn paired_differences_are_taken_instance_by_instance() {
+        let row = |family: &str, method: &str, values: &[f64], failed: bool| BenchRow {
+            family: family.into(),
+            method: method.into(),
+            atcr: Summary::of(values),
+            seconds: Summary::of(&[0.01]),
+            gap: 0.0,
+            failed: failed.then(|| "refused".to_string()),
+            per_instance: values.to_vec(),
+        };
+        let rows = vec![
+            row("A", "base", &[50.0, 60.0, 70.0, 80.0], false),
+            row("A", "new", &[52.0, 60.0, 73.0, 79.0], false),
+            row("B", "base", &[10.0, 20.0], false),
+            row("B", "new", &[15.0, 25.0], false),
+            row("B", "exact", &[], true),
+        ];
+        let compared = paired(&rows, "base").unwrap();
+        assert_eq!(compared.len(), 2);
+        let a = &compared[0];
+        assert_eq!((a.family.as_str(), a.method.as_str(), a.against.as_str()), ("A", "new", "base"));
+        assert_eq!(a.difference, Summary::of(&[2.0, 0.0, 3.0, -1.0]));
+        assert_eq!((a.ahead, a.level, a.behind), (2, 1, 1));
+        // Differences that do not vary: the interval is zero, however the means' intervals
+        // overlap.
+        assert_eq!((compared[1].difference.mean, compared[1].difference.ci95), (5.0, 0.0));
+        assert!(rows[3].atcr.mean - rows[3].atcr.ci95 < rows[2].atcr.mean + rows[2].atcr.ci95);
+        let table = paired_markdown(&compared);
+        assert!(table.contains("| A | new | base | +1.000 ± "), "{table}");
+        let err = paired(&rows, "search").unwrap_err().to_string();
+        assert_eq!(err, "no method is labelled \"search\" (the methods are: base, new, exact)");
+    }
+
     #[test]
     fn gaps_are_relative_to_the_best_of_each_family() {
         let row = |family: &str, method: &str, mean: f64| BenchRow {
@@ -518,6 +638,7 @@ mod tests {
             seconds: Summary { n: 10, mean: 0.01, ci95: 0.0, std_dev: 0.0 },
             gap: f64::NAN,
             failed: None,
+            per_instance: Vec::new(),
         };
         let mut rows = vec![row("A", "x", 50.0), row("A", "y", 40.0), row("B", "x", 10.0), row("B", "y", 20.0)];
         fill_gaps(&mut rows);

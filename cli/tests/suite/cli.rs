@@ -201,6 +201,37 @@ fn bench_prints_the_papers_table_layout() {
     assert!(stderr(&out).contains("samples, beam and symmetries go with model:FILE"), "{}", stderr(&out));
 }
 
+/// `--paired-against` compares each method with the named one instance by instance: in
+/// JSON, the mean difference is the difference of the two rows' means and the counts add up
+/// to the instances; in Markdown, a second table; a label no method has is refused before
+/// anything runs, with the labels there are.
+#[test]
+fn bench_compares_methods_instance_by_instance() {
+    let args = ["bench", "--family", "T20U2", "--solver", "greedy", "--solver", "rnd=random", "--count", "6"];
+    let out = c2t(&[&args[..], &["--paired-against", "greedy", "--json"]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    let paired = json["paired"].as_array().unwrap();
+    assert_eq!(paired.len(), 1);
+    let row = &paired[0];
+    assert_eq!((row["method"].as_str(), row["against"].as_str()), (Some("rnd"), Some("greedy")));
+    let mean = |i: usize| json["rows"][i]["atcr"]["mean"].as_f64().unwrap();
+    assert!((row["difference"]["mean"].as_f64().unwrap() - (mean(1) - mean(0))).abs() < 1e-9, "{json}");
+    let counts: u64 = ["ahead", "level", "behind"].iter().map(|k| row[k].as_u64().unwrap()).sum();
+    assert_eq!(counts, 6);
+    let out = c2t(&[&args[..], &["--paired-against", "greedy"]].concat());
+    let table = stdout(&out);
+    assert!(table.contains("| Instance | Method | Against | ATCR difference (points) |"), "{table}");
+    assert!(table.contains("| T20U2 | rnd | greedy | "), "{table}");
+    let out = c2t(&[&args[..], &["--paired-against", "search"]].concat());
+    assert!(!out.status.success());
+    assert!(
+        stderr(&out).contains("no method is labelled \"search\" (the methods are: greedy, rnd)"),
+        "{}",
+        stderr(&out)
+    );
+}
+
 /// The paper's three experiments stay runnable: each suite at a tiny count, on a small
 /// family in place of its own, with every method it names.
 #[test]
