@@ -67,8 +67,12 @@ pub fn open_device(choice: DeviceChoice) -> Result<c2t::model::Device> {
 /// Loads a model file onto the device.
 pub fn load_model(path: &Path, device: DeviceChoice) -> Result<LoadedModel> {
     let bytes = std::fs::read(path).with_context(|| path.display().to_string())?;
+    load_model_bytes(&bytes, &path.display().to_string(), device)
+}
+
+/// A model file's bytes onto the device; `name` says where they came from in an error.
+pub fn load_model_bytes(bytes: &[u8], name: &str, device: DeviceChoice) -> Result<LoadedModel> {
     let device = open_device(device)?;
-    let (header, network) =
-        c2t::model::store::from_bytes(&bytes, &device).with_context(|| path.display().to_string())?;
+    let (header, network) = c2t::model::store::from_bytes(bytes, &device).with_context(|| name.to_string())?;
     Ok(LoadedModel { header, network, device })
 }

@@ -1,6 +1,6 @@
 //! The solver flags that `solve` and `eval` share, and the solver they build.
 
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
@@ -9,18 +9,21 @@ use c2t::model::decode::{Beam, InferenceOptions};
 use c2t::search::{SearchOptions, SearchProgress};
 use c2t::{EnvOptions, LoadedModel, Plan, Solver, SolverName};
 
-use crate::files::{load_model, read_input};
+use crate::files::{load_model, load_model_bytes, read_input};
 
-/// The shipped C2T-JA model, used by `--solver model` without `--model`.
-pub const DEFAULT_MODEL: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
+/// The shipped C2T-JA model, used by `--solver model` without `--model`: its file in the
+/// tree, and its bytes built into the binary, so that a binary run outside the checkout has
+/// it too.
+pub const DEFAULT_MODEL: &str = "models/cpu-labels-stuck-rl-c2t-ja/model.c2t";
+const DEFAULT_MODEL_BYTES: &[u8] = include_bytes!("../../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
 
 #[derive(clap::Args)]
 pub struct SolverArgs {
     /// The solver: greedy, random, model, search or exact.
     #[arg(long, default_value = "greedy", value_parser = SolverName::parse)]
     pub solver: SolverName,
-    /// The model file for `--solver model` (a `.c2t` file); the shipped C2T-JA model,
-    /// models/cpu-labels-stuck-rl-c2t-ja/model.c2t, by default.
+    /// The model file for `--solver model` (a `.c2t` file); by default the shipped C2T-JA
+    /// model, models/cpu-labels-stuck-rl-c2t-ja/model.c2t, which the binary carries.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// With `--solver model`: also sample this many episodes and keep the best plan.
@@ -63,8 +66,8 @@ impl SolverArgs {
     pub fn model(&self, device: DeviceChoice) -> Result<Option<LoadedModel>> {
         match (&self.model, self.solver) {
             (Some(path), _) => load_model(path, device).map(Some),
-            (None, SolverName::Model) if Path::new(DEFAULT_MODEL).is_file() => {
-                load_model(Path::new(DEFAULT_MODEL), device).map(Some)
+            (None, SolverName::Model) => {
+                load_model_bytes(DEFAULT_MODEL_BYTES, &format!("the shipped model ({DEFAULT_MODEL})"), device).map(Some)
             }
             _ => Ok(None),
         }
@@ -107,9 +110,7 @@ impl SolverArgs {
                 Solver::Search(SearchOptions { iterations, seed, ..Default::default() }, warm)
             }
             SolverName::Model => {
-                let Some(model) = model else {
-                    bail!("--solver model needs --model FILE (the shipped model {DEFAULT_MODEL} is missing)")
-                };
+                let Some(model) = model else { bail!("--solver model needs a model") };
                 let options =
                     InferenceOptions { samples: self.samples, symmetries: self.symmetries, seed, beam: self.beam };
                 Solver::Model(Box::new(model.clone()), options)

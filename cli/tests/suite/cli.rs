@@ -201,6 +201,24 @@ fn bench_prints_the_papers_table_layout() {
     assert!(stderr(&out).contains("samples, beam and symmetries go with model:FILE"), "{}", stderr(&out));
 }
 
+/// `--solver model` without `--model` plans with the shipped C2T-JA built into the binary:
+/// from any working directory, the plan of the shipped file.
+#[test]
+fn the_default_model_is_the_shipped_one_from_anywhere() {
+    let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
+    let instance = fixtures.join("instances/valid/format-example.json");
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
+    let elsewhere = scratch("default-model");
+    let run = |args: &[&str]| {
+        let out = Command::new(env!("CARGO_BIN_EXE_c2t")).args(args).current_dir(&elsewhere).output().unwrap();
+        assert!(out.status.success(), "{}", stderr(&out));
+        stdout(&out)
+    };
+    let by_default = run(&["solve", path(&instance), "--solver", "model"]);
+    assert_eq!(by_default, run(&["solve", path(&instance), "--solver", "model", "--model", path(&shipped)]));
+    assert!(by_default.contains("c2t-plan/1"), "{by_default}");
+}
+
 /// `--paired-against` compares each method with the named one instance by instance: in
 /// JSON, the mean difference is the difference of the two rows' means and the counts add up
 /// to the instances; in Markdown, a second table; a label no method has is refused before
