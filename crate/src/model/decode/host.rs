@@ -8,8 +8,8 @@
 //! round's logits here in plain `f32`: the arithmetic of
 //! [`Decoder::forward`](crate::model::decoder::Decoder::forward) at inference, step by
 //! step, with only the sums taken in another order and `exp` by another formula, so the
-//! logits agree to rounding (a test checks they do, and that the plans are the same). The
-//! rounds then read nothing back, on WebGPU too.
+//! logits agree to rounding (a test checks they do, and that the picks are the same but
+//! where two pairs tie to rounding). The rounds then read nothing back, on WebGPU too.
 //!
 //! The loops run along contiguous rows (an encoding's keys and embeddings are transposed
 //! once when read), so compilers vectorize them without reordering any sum; nothing here
