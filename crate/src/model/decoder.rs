@@ -437,6 +437,7 @@ pub(crate) struct RoundWeights {
     /// The cross-attention's query and output projections (its keys and values are
     /// projected once per encoding).
     pub cross: [LinearWeights; 2],
+    pub d_model: usize,
     pub n_heads: usize,
     /// The norm's inference statistics, `[rounds, d_model]`: one row for each round when
     /// calibrated by round (later rounds use the last), else one row, the running
@@ -469,6 +470,7 @@ impl Decoder {
             pha_query: self.pha.as_ref().map(|pha| LinearWeights::of(&pha.query)),
             team: [query, key, value, output],
             cross: [LinearWeights::of(cross_query), LinearWeights::of(cross_output)],
+            d_model: d,
             n_heads: self.cross_attention.n_heads(),
             norm_mean,
             norm_var,

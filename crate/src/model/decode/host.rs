@@ -44,7 +44,8 @@ impl Linear {
 
     /// [`Linear::apply`] to rows `rows` of `x` (`[rows, input]`), into a new `[rows, output]`
     /// (zero in the other rows).
-    fn apply_rows(&self, x: &[f32], input: usize, rows: &[usize], count: usize) -> Vec<f32> {
+    fn apply_rows(&self, x: &[f32], rows: &[usize], count: usize) -> Vec<f32> {
+        let input = self.weight.len() / self.output;
         let mut y = vec![0.0f32; count * self.output];
         for &r in rows {
             self.apply(&x[r * input..(r + 1) * input], &mut y[r * self.output..(r + 1) * self.output]);
@@ -235,7 +236,6 @@ impl HostDecoder {
     /// Reads the decoder's inference weights and an encoding back, in one read.
     pub(super) async fn read(
         weights: RoundWeights,
-        d_model: usize,
         encoded: &EncodedNodes,
     ) -> Result<(Self, HostEncoding), DecodeError> {
         let mut reads = Reads::default();
@@ -249,7 +249,7 @@ impl HostDecoder {
         let encoding = push_encoding(&mut reads, encoded);
         let mut values = reads.read().await?;
         let decoder = HostDecoder {
-            d_model,
+            d_model: weights.d_model,
             n_heads: weights.n_heads,
             uav_embedding: take_linear(&mut values, &uav_embedding),
             pha_query: pha_query.map(|at| take_linear(&mut values, &at)),
@@ -296,7 +296,7 @@ impl HostDecoder {
         let states = &e.data.uav_state[e.b * uavs * 3..(e.b + 1) * uavs * 3];
 
         // The UAV embeddings, with PHA's context added to each.
-        let mut team_in = self.uav_embedding.apply_rows(states, 3, &live, uavs);
+        let mut team_in = self.uav_embedding.apply_rows(states, &live, uavs);
         if let (Some(query), Some(keys)) = (&self.pha_query, &e.encoding.pha_keys) {
             for &u in &live {
                 let context = self.history_context(e, query, keys, u);
@@ -307,7 +307,7 @@ impl HostDecoder {
         }
 
         // The team self-attention among the UAVs that exist, the residual, then the norm.
-        let [q, k, v] = [0, 1, 2].map(|i| self.team[i].apply_rows(&team_in, d, &live, uavs));
+        let [q, k, v] = [0, 1, 2].map(|i| self.team[i].apply_rows(&team_in, &live, uavs));
         let heads = self.n_heads;
         let d_head = d / heads;
         let head_scale = (d_head as f32).sqrt();
@@ -324,7 +324,7 @@ impl HostDecoder {
                 }
             }
         }
-        let team = self.team[3].apply_rows(&context, d, &live, uavs);
+        let team = self.team[3].apply_rows(&context, &live, uavs);
         let rows = self.norm_mean.len() / d;
         let row = round.clamp(1, rows) - 1;
         let (mean, var) = (&self.norm_mean[row * d..(row + 1) * d], &self.norm_var[row * d..(row + 1) * d]);
@@ -338,7 +338,7 @@ impl HostDecoder {
         }
 
         // The cross-attention to the nodes that are not padding, then the clipped logits.
-        let cross_q = self.cross[0].apply_rows(&normed, d, &live, uavs);
+        let cross_q = self.cross[0].apply_rows(&normed, &live, uavs);
         let padding = &e.encoding.padding[e.b * nodes..(e.b + 1) * nodes];
         let mut attended = vec![0.0f32; uavs * d];
         let mut weights = vec![0.0f32; nodes];
@@ -361,7 +361,7 @@ impl HostDecoder {
                 }
             }
         }
-        let glimpse = self.cross[1].apply_rows(&attended, d, &live, uavs);
+        let glimpse = self.cross[1].apply_rows(&attended, &live, uavs);
         let scale = (d as f32).sqrt();
         let transposed = &e.encoding.embeddings_t[e.b * d * nodes..(e.b + 1) * d * nodes];
         let mut scores = vec![0.0f32; nodes];
@@ -582,9 +582,8 @@ mod tests {
                 while !envs.iter().all(Env::is_done) {
                     round += 1;
                     let (encoded, _) = encode_episodes(&network, &config, &envs, &device);
-                    let weights = network.decoder.round_weights();
                     let (host, encoding) =
-                        block_on(HostDecoder::read(weights, network.decoder.d_model(), &encoded)).unwrap();
+                        block_on(HostDecoder::read(network.decoder.round_weights(), &encoded)).unwrap();
                     let data = round_data(&envs, uavs, nodes);
                     let ours = host.logits(&encoding, &data, round, shape);
                     let inputs = data.to_tensors(round, batch, uavs, nodes, &device);

@@ -302,18 +302,11 @@ async fn decode_from(
         Some(encoded) => encoded,
         None => encode_episodes(network, config, &envs, device),
     };
-    let host_selection = match picker {
-        Picker::Policy(selection, false, true) if !inspect && after_round.is_none() && !device.is_autodiff() => {
-            Some(selection)
+    let mut host = match picker {
+        Picker::Policy(_, false, true) if !inspect && after_round.is_none() && !device.is_autodiff() => {
+            Some(HostDecoder::read(network.decoder.round_weights(), &encoded).await?)
         }
         _ => None,
-    };
-    let mut host = match host_selection {
-        Some(_) => {
-            let weights = network.decoder.round_weights();
-            Some(HostDecoder::read(weights, network.decoder.d_model(), &encoded).await?)
-        }
-        None => None,
     };
     let mut known_count: usize = envs.iter().map(known_tasks).sum();
     let mut log_probs = Tensor::<1>::zeros([batch], device);
@@ -341,7 +334,7 @@ async fn decode_from(
             }
         }
         let data = round_data(&envs, uavs, nodes);
-        if let (Some((decoder, encoding)), Some(selection)) = (&host, host_selection) {
+        if let (Some((decoder, encoding)), Picker::Policy(selection, ..)) = (&host, picker) {
             let shape = [batch, uavs, nodes];
             let logits = decoder.logits(encoding, &data, round, shape);
             let choices =
