@@ -4,10 +4,16 @@
 //! attends to the same node embeddings in every round of an episode, so projecting them
 //! once per episode saves two `d x d` products per node and round; this module is the
 //! same computation split into [`Attention::keys_values`] and [`Attention::attend`].
+//!
+//! On the CPU without autodiff (inference), the scores' scaling, masking and softmax run
+//! on the host in one pass per row ([`super::kernels::attention_weights`]), with a `exp`
+//! that vectorizes: flex's softmax calls a scalar `exp` per element.
 
 use burn::nn::{Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::softmax;
+
+use super::kernels;
 
 /// Configuration of [`Attention`].
 #[derive(Config, Debug)]
@@ -121,13 +127,19 @@ impl Attention {
     pub fn attend(&self, target: Tensor<3>, source: &KeyValues, masked: Option<Tensor<2, Bool>>) -> AttentionOutput {
         let [batch, length, d_model] = target.dims();
         let query = self.split_heads(self.query.forward(target));
-        let mut scores = query.matmul(source.keys.clone().swap_dims(2, 3)).div_scalar((self.d_head as f32).sqrt());
-        if let Some(masked) = masked {
-            let [_, heads, _, sources] = scores.dims();
-            let masked = masked.reshape([batch, 1, 1, sources]).repeat_dim(1, heads).repeat_dim(2, length);
-            scores = scores.mask_fill(masked, MASKED);
-        }
-        let weights = softmax(scores, 3);
+        let scores = query.matmul(source.keys.clone().swap_dims(2, 3));
+        let divisor = (self.d_head as f32).sqrt();
+        let weights = if kernels::on_host(&scores.device()) {
+            kernels::attention_weights(scores, divisor, masked)
+        } else {
+            let mut scores = scores.div_scalar(divisor);
+            if let Some(masked) = masked {
+                let [_, heads, _, sources] = scores.dims();
+                let masked = masked.reshape([batch, 1, 1, sources]).repeat_dim(1, heads).repeat_dim(2, length);
+                scores = scores.mask_fill(masked, MASKED);
+            }
+            softmax(scores, 3)
+        };
         let context = weights.clone().matmul(source.values.clone()).swap_dims(1, 2).reshape([batch, length, d_model]);
         AttentionOutput { context: self.output.forward(context), weights }
     }

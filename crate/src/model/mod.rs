@@ -14,6 +14,8 @@
 //! - [`calibrate`]: BatchNorm statistics for inference, recomputed as plain means.
 //! - [`average`]: a moving average of a network's weights over training steps.
 //! - [`backend`]: the device of a native run (the CPU, or a GPU through wgpu).
+//! - `kernels`: plain-`f32` loops for what runs on the host (the decoder's inference
+//!   rounds, the attention softmax of inference on the CPU).
 
 pub mod attention;
 pub mod average;
@@ -24,6 +26,7 @@ pub mod decoder;
 pub mod encoder;
 pub mod error;
 pub mod features;
+pub(crate) mod kernels;
 pub mod store;
 pub mod tensor_env;
 

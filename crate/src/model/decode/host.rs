@@ -12,14 +12,14 @@
 //! where two pairs tie to rounding). The rounds then read nothing back, on WebGPU too.
 //!
 //! The loops run along contiguous rows (an encoding's keys and embeddings are transposed
-//! once when read), so compilers vectorize them without reordering any sum; nothing here
-//! fuses a multiply with an add, and `exp` and `tanh` are computed in Rust, so the numbers
-//! are the same natively and in wasm.
+//! once when read) and are those of [`crate::model::kernels`], in the widest vectors the
+//! CPU has; with `tanh` from `libm` they give the same numbers natively and in wasm.
 
 use super::read::Reads;
 use super::DecodeError;
 use crate::model::decoder::{EncodedNodes, LinearWeights, RoundWeights};
 use crate::model::features::RoundData;
+use crate::model::kernels::{axpy, dot, softmax, wide};
 
 /// A linear map on the host: `weight` is `[input, output]`, as burn keeps it.
 struct Linear {
@@ -30,6 +30,7 @@ struct Linear {
 
 impl Linear {
     /// `y = x W + b`, `y` as long as the map has outputs.
+    #[inline(always)]
     fn apply(&self, x: &[f32], y: &mut [f32]) {
         y.fill(0.0);
         for (&xi, row) in x.iter().zip(self.weight.chunks_exact(self.output)) {
@@ -44,6 +45,7 @@ impl Linear {
 
     /// [`Linear::apply`] to rows `rows` of `x` (`[rows, input]`), into a new `[rows, output]`
     /// (zero in the other rows).
+    #[inline(always)]
     fn apply_rows(&self, x: &[f32], rows: &[usize], count: usize) -> Vec<f32> {
         let input = self.weight.len() / self.output;
         let mut y = vec![0.0f32; count * self.output];
@@ -51,61 +53,6 @@ impl Linear {
             self.apply(&x[r * input..(r + 1) * input], &mut y[r * self.output..(r + 1) * self.output]);
         }
         y
-    }
-}
-
-/// `y += a x`.
-fn axpy(y: &mut [f32], a: f32, x: &[f32]) {
-    for (y, x) in y.iter_mut().zip(x) {
-        *y += a * x;
-    }
-}
-
-/// `a · b`, summed in eight interleaved partial sums, then the rest in order.
-fn dot(a: &[f32], b: &[f32]) -> f32 {
-    let mut acc = [0.0f32; 8];
-    for (x, y) in a.chunks_exact(8).zip(b.chunks_exact(8)) {
-        for l in 0..8 {
-            acc[l] += x[l] * y[l];
-        }
-    }
-    let done = a.len() / 8 * 8;
-    let mut tail = 0.0f32;
-    for (x, y) in a[done..].iter().zip(&b[done..]) {
-        tail += x * y;
-    }
-    ((acc[0] + acc[4]) + (acc[1] + acc[5])) + ((acc[2] + acc[6]) + (acc[3] + acc[7])) + tail
-}
-
-/// `e^x` within two ulps of the correctly rounded value (Cephes' `expf`: `x = n ln 2 + r`,
-/// a degree-5 polynomial in `r`, then `2^n` from the exponent bits), for `x` at most 88;
-/// zero below -87. Basic arithmetic without branches, so a loop of it vectorizes, and the
-/// same bits on every platform.
-#[inline(always)]
-fn exp(x: f32) -> f32 {
-    const LOG2E: f32 = std::f32::consts::LOG2_E;
-    const ROUND: f32 = 12_582_912.0; // 1.5 * 2^23: adding it rounds to an integer.
-    let clamped = x.clamp(-87.0, 88.0);
-    let shifted = clamped * LOG2E + ROUND;
-    let n = shifted - ROUND;
-    let r = clamped - n * 0.693_359_4 - n * -2.121_944_4e-4;
-    let p =
-        ((((1.987_569_1e-4 * r + 1.398_2e-3) * r + 8.333_452e-3) * r + 4.166_579_6e-2) * r + 0.166_666_65) * r + 0.5;
-    let p = p * r * r + r + 1.0;
-    let scale = f32::from_bits((shifted.to_bits().wrapping_sub(ROUND.to_bits()).wrapping_add(127)) << 23);
-    let keep = if x >= -87.0 { 1.0 } else { 0.0 };
-    p * scale * keep
-}
-
-/// Softmax in place: `exp(x - max) / sum`.
-fn softmax(x: &mut [f32]) {
-    let max = x.iter().copied().fold(f32::NEG_INFINITY, f32::max);
-    for v in x.iter_mut() {
-        *v = exp(*v - max);
-    }
-    let sum: f32 = x.iter().sum();
-    for v in x.iter_mut() {
-        *v /= sum;
     }
 }
 
@@ -283,13 +230,15 @@ impl HostDecoder {
             let feasible = &data.feasible[b * uavs * nodes..(b + 1) * uavs * nodes];
             if feasible.contains(&true) {
                 let element = Element { encoding, data, b, uavs, nodes, d: self.d_model };
-                self.element(&element, round, out);
+                element_logits(self, &element, round, out);
             }
         }
         logits
     }
 
-    /// One batch element's logits, `[uavs, nodes]` flattened into `out`.
+    /// One batch element's logits, `[uavs, nodes]` flattened into `out`. Inlined, with
+    /// everything it calls, into [`element_logits`].
+    #[inline(always)]
     fn element(&self, e: &Element<'_>, round: usize, out: &mut [f32]) {
         let (d, uavs, nodes) = (e.d, e.uavs, e.nodes);
         let live: Vec<usize> = (0..uavs).filter(|&u| !e.data.uav_padding[e.b * uavs + u]).collect();
@@ -307,7 +256,10 @@ impl HostDecoder {
         }
 
         // The team self-attention among the UAVs that exist, the residual, then the norm.
-        let [q, k, v] = [0, 1, 2].map(|i| self.team[i].apply_rows(&team_in, &live, uavs));
+        // Three calls rather than an array's `map`, whose closure would not be inlined.
+        let q = self.team[0].apply_rows(&team_in, &live, uavs);
+        let k = self.team[1].apply_rows(&team_in, &live, uavs);
+        let v = self.team[2].apply_rows(&team_in, &live, uavs);
         let heads = self.n_heads;
         let d_head = d / heads;
         let head_scale = (d_head as f32).sqrt();
@@ -386,6 +338,7 @@ impl HostDecoder {
     /// PHA's context for UAV `u`: its query is the feature-wise maximum of the embeddings
     /// of its feasible tasks (the base excluded; zeros when there are none), and it attends
     /// over the nodes of its history.
+    #[inline(always)]
     fn history_context(&self, e: &Element<'_>, query: &Linear, keys: &[f32], u: usize) -> Vec<f32> {
         let (d, nodes) = (e.d, e.nodes);
         let open_to = e.feasible(u);
@@ -418,6 +371,7 @@ impl HostDecoder {
     /// The distance prior's bias for UAV `u`, `[nodes]`, where it may go (see
     /// [`DistancePrior`](crate::model::decoder::DistancePrior)): each task's penalty less
     /// that of the UAV's least penalized feasible task, zero at the base.
+    #[inline(always)]
     fn prior_bias(&self, e: &Element<'_>, u: usize) -> Option<Vec<f32>> {
         let ([w_leg, w_range], (positions, to_base)) = (self.distance_prior?, e.encoding.distances.as_ref()?);
         let (b, nodes) = (e.b, e.nodes);
@@ -444,6 +398,13 @@ impl HostDecoder {
     }
 }
 
+wide! {
+    /// [`HostDecoder::element`] in wide vectors.
+    fn element_logits(decoder: &HostDecoder, e: &Element<'_>, round: usize, out: &mut [f32]) {
+        decoder.element(e, round, out)
+    }
+}
+
 /// One batch element of a round: its encoding, the round's inputs, and the shapes.
 struct Element<'a> {
     encoding: &'a HostEncoding,
@@ -456,12 +417,14 @@ struct Element<'a> {
 
 impl Element<'_> {
     /// Node `j`'s embedding, `[d_model]`.
+    #[inline(always)]
     fn embedding(&self, j: usize) -> &[f32] {
         let at = (self.b * self.nodes + j) * self.d;
         &self.encoding.embeddings[at..at + self.d]
     }
 
     /// Where UAV `u` may go, `[nodes]`.
+    #[inline(always)]
     fn feasible(&self, u: usize) -> &[bool] {
         let at = (self.b * self.uavs + u) * self.nodes;
         &self.data.feasible[at..at + self.nodes]
@@ -621,21 +584,5 @@ mod tests {
         // Ties to rounding are rare.
         eprintln!("{ties} ties to rounding in {rounds} rounds");
         assert!(ties * 20 <= rounds, "{ties} ties in {rounds} rounds");
-    }
-
-    /// The host's `exp` is within two ulps of `libm`'s across the range softmax uses, and
-    /// zero far below it.
-    #[test]
-    fn exp_is_within_two_ulps_of_libm() {
-        let mut x = -87.0f32;
-        while x <= 10.0 {
-            let (ours, reference) = (exp(x), libm::expf(x));
-            let ulps = (ours.to_bits() as i64 - reference.to_bits() as i64).abs();
-            assert!(ulps <= 2, "exp({x}) = {ours}, libm {reference}: {ulps} ulps apart");
-            x += 0.0137;
-        }
-        assert_eq!(exp(-100.0), 0.0);
-        assert_eq!(exp(f32::NEG_INFINITY), 0.0);
-        assert_eq!(exp(0.0), 1.0);
     }
 }
