@@ -254,6 +254,15 @@ impl Encoder {
         self.layers.iter().filter_map(|layer| layer.cga.as_ref().map(CausalGraphAttention::channel_weights)).collect()
     }
 
+    /// Each layer's MHA/CGA mix `softmax(beta)` = `[mha, cga]`, `[2]` (none without CGA).
+    pub fn mixes(&self) -> Vec<Tensor<1>> {
+        self.layers
+            .iter()
+            .filter(|layer| layer.cga.is_some())
+            .map(|layer| softmax(layer.beta.val().mul_scalar(layer.logit_scale), 0))
+            .collect()
+    }
+
     /// Every BatchNorm of the encoder, layer by layer, in forward order.
     pub(crate) fn batch_norms_mut(&mut self) -> impl Iterator<Item = &mut BatchNorm> {
         self.layers.iter_mut().flat_map(|layer| [&mut layer.norm_mix, &mut layer.norm_feed_forward])
