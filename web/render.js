@@ -228,7 +228,7 @@ function renderRoundView() {
   if (entry.result.source && entry.result.source.kind !== 'greedy') {
     const source = entry.result.source;
     const of = source.k ? ` of symmetry ${source.k}` : '';
-    const from = { symmetry: `symmetry ${source.k} of the square`, sample: `sample ${source.index + 1}${of}`, beam: `the beam search${of}` }[source.kind];
+    const from = { symmetry: `symmetry ${source.k} of the square`, sample: `sample ${source.index + 1}${of}`, beam: `the beam search${of}`, search: `the search, started from the model's plan (ATCR ${source.modelReport?.metrics.atcr.toFixed(2)}%)` }[source.kind];
     container.innerHTML = `<p class="note">The kept plan came from ${from}; the attention shown is that of the plain greedy decoding, whose rounds differ from this plan's, so no per-round decision is shown.</p>`;
     return;
   }

@@ -52,7 +52,7 @@ function showProgress(p) {
 // the instance, as the attention views show it, computed in the background.
 async function inspectLater(entry, message) {
   try {
-    const { inspection } = await planningWorker().request({ ...message, options: { samples: 0, symmetries: false, inspect: true } });
+    const { inspection } = await planningWorker().request({ ...message, searchMs: 0, options: { samples: 0, symmetries: false, inspect: true } });
     entry.result.inspection = inspection;
   } catch (error) {
     entry.inspectionError = errorText(error);
@@ -84,9 +84,11 @@ export async function plan() {
       if (!whole(width) || !whole(expansion)) return say('The beam\'s width and expansion must be whole numbers from 1 to 16.', 'error');
       beam = `${width}x${expansion}`;
     }
+    const searchSeconds = Number($('then-search').value);
+    if (!(searchSeconds >= 0)) return say('The search after the model takes a time of 0 seconds or more.', 'error');
     // The plan first, without its inspection, which is asked for once the plan is shown.
-    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, beam, inspect: false } };
-    label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${beam ? `, beam ${beam.replace('x', ' × ')}` : ''}${symmetries ? ', ×8 symmetries' : ''}`;
+    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, beam, inspect: false }, searchMs: searchSeconds * 1000 };
+    label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${beam ? `, beam ${beam.replace('x', ' × ')}` : ''}${symmetries ? ', ×8 symmetries' : ''}${searchSeconds > 0 ? `, then the search ${searchSeconds} s` : ''}`;
   } else if (choice.kind === 'search') {
     const seconds = Number($('time-limit').value);
     if (!(seconds > 0)) return say('The time limit must be a positive number of seconds.', 'error');

@@ -2,9 +2,12 @@
 // search or a model on the CPU never freezes the page. It holds the loaded models and
 // answers the page's requests, one message each:
 //   {id, type: 'load-model', url, backend: 'auto' | 'cpu'}  -> {backend, header}
-//   {id, type: 'plan-model', url, instance, options}         -> {plan, trace, report, source, inspection}
+//   {id, type: 'plan-model', url, instance, options, searchMs} -> {plan, trace, report, source, inspection}
 //   {id, type: 'solve', instance, request}                   -> {plan, trace, report}
-// Results carry `planningMs`, the time the solver itself took. Replies are
+// With `searchMs` above 0 the search then improves the model's plan for that long (the
+// product the project recommends: the model's plan as the search's start); the result's
+// `source` is then {kind: 'search', from: the model's source, modelReport}. Results carry
+// `planningMs`, the time the solver itself took. Replies are
 // {id, ok: true, result} or {id, ok: false, error}; on the way it may
 // post {id, progress: {...}}.
 //
@@ -104,7 +107,14 @@ async function handle(message, progress) {
       const model = await planner(message.url, message.backend, progress);
       progress({ phase: 'plan', backend: model.backend });
       const started = performance.now();
-      const result = await model.plan(message.instance, message.options);
+      const planned = await model.plan(message.instance, message.options);
+      let result = planned;
+      if (message.searchMs > 0) {
+        const request = { solver: 'search', seed: 0, timeLimitMs: message.searchMs, start: planned.plan };
+        result = solve(message.instance, request, (p) => progress({ phase: 'search', ...p }));
+        result.source = { kind: 'search', from: planned.source, modelReport: planned.report };
+        if (planned.inspection) result.inspection = planned.inspection;
+      }
       result.planningMs = performance.now() - started;
       result.backend = model.backend;
       return result;

@@ -239,6 +239,18 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   await page.fill('#beam-width', '2');
   await page.selectOption('#decoding', 'greedy');
 
+  // The search from the model's plan keeps it unless it finds better, and the round view
+  // says where the kept plan came from.
+  await page.fill('#then-search', '0.3');
+  const searched = await planWith(page, 'model:c2t-ja');
+  assert.match(searched, /^C2T-JA, then the search 0.3 s: /);
+  assert.ok(atcr(searched) >= report.metrics.atcr, `search from the model: ${searched}`);
+  await page.waitForFunction(() => /came from the search, started from the model's plan \(ATCR \d+\.\d\d%\)/.test(document.getElementById('round-view').textContent));
+  await page.fill('#then-search', '-1');
+  await page.click('#plan');
+  await page.waitForFunction(() => /search after the model takes a time of 0 seconds or more/.test(document.getElementById('status').textContent));
+  await page.fill('#then-search', '0');
+
   // A greedy plan, compared with the model's first plan.
   await planWith(page, 'greedy');
   await page.check('#results input[name=compare][value="0"]');

@@ -179,15 +179,21 @@ pub fn explain_round(instance: JsValue, plan: JsValue, round: usize) -> Result<J
     to_js(&c2t::explain::task_statuses(&instance, &plan, EnvOptions::default(), round).map_err(error)?)
 }
 
+/// An error naming every rule `plan` breaks on `instance`, after `what`, if it breaks any.
+fn check_fits(instance: &Instance, plan: &Plan, what: &str) -> Result<(), JsError> {
+    let report = c2t::validate(instance, plan);
+    if report.is_valid() {
+        return Ok(());
+    }
+    let violations: Vec<String> = report.violations.iter().map(|v| v.to_string()).collect();
+    Err(error(format!("{what}the plan does not fit this instance: {}", violations.join("; "))))
+}
+
 #[wasm_bindgen(js_name = importPlan)]
 pub fn import_plan(instance: JsValue, text: &str) -> Result<JsValue, JsError> {
     let instance = instance_from_js(instance)?;
     let plan = Plan::from_plan_or_trace_json(text).map_err(error)?;
-    let report = c2t::validate(&instance, &plan);
-    if !report.is_valid() {
-        let violations: Vec<String> = report.violations.iter().map(|v| v.to_string()).collect();
-        return Err(error(format!("the plan does not fit this instance: {}", violations.join("; "))));
-    }
+    check_fits(&instance, &plan, "")?;
     let env = c2t::replay(&instance, &plan, EnvOptions::default()).map_err(error)?;
     planned(&instance, &Rollout::of(&env))
 }
@@ -203,6 +209,11 @@ struct SolveRequest {
     /// The search's time limit, in milliseconds.
     #[serde(default = "default_time_limit")]
     time_limit_ms: f64,
+    /// The plan the search starts from (a model's, say) instead of the greedy heuristic's;
+    /// only for `search`, and it must fit the instance. The search keeps it unless it finds
+    /// a better one.
+    #[serde(default)]
+    start: Option<serde_json::Value>,
 }
 
 fn default_time_limit() -> f64 {
@@ -210,17 +221,27 @@ fn default_time_limit() -> f64 {
 }
 
 /// Plans with a classical solver: `{solver: "greedy" | "random" | "search", seed,
-/// timeLimitMs}`. The search calls `progress({iteration, bestReward, elapsedMs})` now and
+/// timeLimitMs, start}`. The search starts from `start` (a plan) when given, else from the
+/// greedy heuristic's plan, calls `progress({iteration, bestReward, elapsedMs})` now and
 /// then and stops at its time limit. Returns `{plan, trace, report}`.
 #[wasm_bindgen]
 pub fn solve(instance: JsValue, request: JsValue, progress: Option<js_sys::Function>) -> Result<JsValue, JsError> {
     let instance = instance_from_js(instance)?;
     let request: SolveRequest = from_js(request, "solve request")?;
     let seed = seed_from(request.seed)?;
+    let start = match (&request.start, request.solver.as_str()) {
+        (None, _) => None,
+        (Some(plan), "search") => {
+            let plan = Plan::from_json(&plan.to_string()).map_err(|e| error(format!("start: {e}")))?;
+            check_fits(&instance, &plan, "start: ")?;
+            Some(plan)
+        }
+        (Some(_), other) => return Err(error(format!("start: only the search starts from a plan, not {other:?}"))),
+    };
     let solver = match request.solver.as_str() {
         "greedy" => Solver::Greedy,
         "random" => Solver::Random(seed),
-        "search" => Solver::Search(SearchOptions { iterations: usize::MAX, seed, ..Default::default() }, None),
+        "search" => Solver::Search(SearchOptions { iterations: usize::MAX, seed, ..Default::default() }, start),
         other => {
             return Err(error(format!(
                 "unknown solver {other:?}: expected greedy, random or search (the model plans through Planner)"
