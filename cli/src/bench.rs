@@ -55,6 +55,11 @@ pub struct BenchArgs {
     /// difference of their ATCR with its 95% interval, and the instances each is ahead on.
     #[arg(long, value_name = "LABEL")]
     paired_against: Option<String>,
+    /// Solve this many instances at a time, each on a thread of its own (one per core at
+    /// most is wise: a timed method's budget is wall-clock time). The plans, and so the
+    /// ATCR, are those of one job; each instance's time is its own.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    jobs: u32,
     /// Print JSON instead of Markdown.
     #[arg(long)]
     json: bool,
@@ -114,15 +119,24 @@ fn solver_of(method: &Method, device: DeviceChoice) -> Result<Solver> {
     })
 }
 
-/// One method on one family's instances: every plan checked, a row of the table. A solver
-/// that refuses an instance (the exact one on large sizes) gets a row with its reason
-/// rather than ending the run.
-fn measure(family: &Family, instances: &[Instance], method: &Method, solver: &Solver, seed: u64) -> Result<BenchRow> {
+/// How one instance went for a method: its ATCR and seconds, or the solver's refusal.
+type Solved = std::result::Result<(f64, f64), String>;
+
+/// One method on one family's instances, `jobs` at a time: every plan checked, a row of the
+/// table. A solver that refuses an instance (the exact one on large sizes) gets a row with
+/// its reason, the first refusal in instance order, rather than ending the run.
+fn measure(
+    family: &Family,
+    instances: &[Instance],
+    method: &Method,
+    solver: &Solver,
+    seed: u64,
+    jobs: usize,
+) -> Result<BenchRow> {
     let label = &method.label;
     let env = EnvOptions::with_optional_radius(method.radius)?;
-    let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
-    let mut failed = None;
-    for (i, instance) in instances.iter().enumerate() {
+    let solve_one = |i: usize| -> Result<Solved> {
+        let instance = &instances[i];
         let solver = match solver {
             Solver::Random(_) => Solver::Random(derive_seed(seed, i as u64)),
             other => other.clone(),
@@ -139,18 +153,35 @@ fn measure(family: &Family, instances: &[Instance], method: &Method, solver: &So
             });
         let outcome = match solved {
             Ok(outcome) => outcome,
-            Err(e) => {
-                eprintln!("{}: {label}: {e}", instance.name());
-                failed = Some(e.to_string());
-                break;
-            }
+            Err(e) => return Ok(Err(e.to_string())),
         };
-        seconds.push(start.elapsed().as_secs_f64());
+        let seconds = start.elapsed().as_secs_f64();
         let report = validate(instance, &outcome.plan);
         if !report.is_valid() {
             bail!("{}: {label} produced an invalid plan: {}", instance.name(), report.violations[0]);
         }
-        atcr.push(report.metrics.atcr);
+        Ok(Ok((report.metrics.atcr, seconds)))
+    };
+    let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
+    let mut failed = None;
+    // One job stops at the first refusal; several solve every instance, then read in order.
+    let results: Box<dyn Iterator<Item = Result<Solved>>> = if jobs <= 1 {
+        Box::new((0..instances.len()).map(&solve_one))
+    } else {
+        Box::new(in_order(instances.len(), jobs, &solve_one).into_iter())
+    };
+    for (i, solved) in results.enumerate() {
+        match solved? {
+            Ok((a, s)) => {
+                atcr.push(a);
+                seconds.push(s);
+            }
+            Err(e) => {
+                eprintln!("{}: {label}: {e}", instances[i].name());
+                failed = Some(e);
+                break;
+            }
+        }
     }
     if failed.is_none() {
         eprintln!("{}: {label}: ATCR {}", family.name, Summary::of(&atcr));
@@ -164,6 +195,27 @@ fn measure(family: &Family, instances: &[Instance], method: &Method, solver: &So
         failed,
         per_instance: atcr,
     })
+}
+
+/// `f(0), ..., f(count - 1)` in that order, computed on `jobs` threads (index `i` on thread
+/// `i % jobs`); with one job, on this thread. A panic in a job is raised here again.
+fn in_order<T: Send>(count: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
+    if jobs <= 1 || count <= 1 {
+        return (0..count).map(f).collect();
+    }
+    let mut slots: Vec<Option<T>> = (0..count).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let f = &f;
+        let handles: Vec<_> = (0..jobs.min(count))
+            .map(|j| scope.spawn(move || (j..count).step_by(jobs).map(|i| (i, f(i))).collect::<Vec<_>>()))
+            .collect();
+        for handle in handles {
+            for (i, value) in handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)) {
+                slots[i] = Some(value);
+            }
+        }
+    });
+    slots.into_iter().map(|slot| slot.expect("every index was computed by its job")).collect()
 }
 
 pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
@@ -194,7 +246,7 @@ pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
     for family in &families {
         let instances = (0..count).map(|i| generate(&family.config, args.seed, i)).collect::<Result<Vec<_>, _>>()?;
         for (method, solver) in methods.iter().zip(&solvers) {
-            rows.push(measure(family, &instances, method, solver, args.seed)?);
+            rows.push(measure(family, &instances, method, solver, args.seed, args.jobs as usize)?);
         }
     }
     for (label, reason) in &missing {

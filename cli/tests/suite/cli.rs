@@ -250,6 +250,49 @@ fn bench_compares_methods_instance_by_instance() {
     );
 }
 
+/// `--jobs` solves several instances at a time and gives the plans of one job: every
+/// method's ATCR the same, instance by instance (a sampling model and the reseeded random
+/// policy included); a job count of 0 is refused.
+#[test]
+fn bench_jobs_give_the_plans_of_one_job() {
+    let args = [
+        "bench",
+        "--family",
+        "T20U2",
+        "--family",
+        "T12U3-long-chain",
+        "--solver",
+        "greedy",
+        "--solver",
+        "rnd=random",
+        "--solver",
+        "sampled=model:models/cpu-labels-stuck-rl-c2t-ja/model.c2t,samples=2",
+        "--count",
+        "7",
+        "--paired-against",
+        "greedy",
+        "--json",
+    ];
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap();
+    let run = |jobs: &str| {
+        let out = Command::new(env!("CARGO_BIN_EXE_c2t"))
+            .current_dir(root)
+            .args([&args[..], &["--jobs", jobs]].concat())
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", stderr(&out));
+        let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+        let rows = json["rows"].as_array().unwrap().iter().map(|r| (r["method"].clone(), r["atcr"].clone())).collect();
+        (rows, json["paired"].clone())
+    };
+    let one: (Vec<(serde_json::Value, serde_json::Value)>, serde_json::Value) = run("1");
+    assert_eq!(one.0.len(), 6);
+    assert_eq!(run("3"), one);
+    let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy", "--jobs", "0"]);
+    assert!(!out.status.success());
+    assert!(stderr(&out).contains("--jobs"), "{}", stderr(&out));
+}
+
 /// The paper's three experiments stay runnable: each suite at a tiny count, on a small
 /// family in place of its own, with every method it names.
 #[test]
