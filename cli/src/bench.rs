@@ -164,13 +164,7 @@ fn measure(
     };
     let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
     let mut failed = None;
-    // One job stops at the first refusal; several solve every instance, then read in order.
-    let results: Box<dyn Iterator<Item = Result<Solved>>> = if jobs <= 1 {
-        Box::new((0..instances.len()).map(&solve_one))
-    } else {
-        Box::new(in_order(instances.len(), jobs, &solve_one).into_iter())
-    };
-    for (i, solved) in results.enumerate() {
+    for (i, solved) in crate::solver::in_order(instances.len(), jobs, solve_one).enumerate() {
         match solved? {
             Ok((a, s)) => {
                 atcr.push(a);
@@ -195,27 +189,6 @@ fn measure(
         failed,
         per_instance: atcr,
     })
-}
-
-/// `f(0), ..., f(count - 1)` in that order, computed on `jobs` threads (index `i` on thread
-/// `i % jobs`); with one job, on this thread. A panic in a job is raised here again.
-fn in_order<T: Send>(count: usize, jobs: usize, f: impl Fn(usize) -> T + Sync) -> Vec<T> {
-    if jobs <= 1 || count <= 1 {
-        return (0..count).map(f).collect();
-    }
-    let mut slots: Vec<Option<T>> = (0..count).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let f = &f;
-        let handles: Vec<_> = (0..jobs.min(count))
-            .map(|j| scope.spawn(move || (j..count).step_by(jobs).map(|i| (i, f(i))).collect::<Vec<_>>()))
-            .collect();
-        for handle in handles {
-            for (i, value) in handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)) {
-                slots[i] = Some(value);
-            }
-        }
-    });
-    slots.into_iter().map(|slot| slot.expect("every index was computed by its job")).collect()
 }
 
 pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {

@@ -17,6 +17,10 @@ pub struct EvalArgs {
     dir: PathBuf,
     #[command(flatten)]
     solver: SolverArgs,
+    /// Solve this many instances at a time, each on a thread of its own (see `c2t bench
+    /// --jobs`): the plans of one job, each instance's time its own.
+    #[arg(long, default_value_t = 1, value_parser = clap::value_parser!(u32).range(1..=256))]
+    jobs: u32,
     /// Print the summary as JSON.
     #[arg(long)]
     json: bool,
@@ -27,18 +31,24 @@ pub fn run(args: EvalArgs, device: DeviceChoice) -> Result<()> {
     let solver = args.solver.build(0, model.as_ref())?;
     let options = args.solver.env_options()?;
     let files = instance_files(&args.dir)?;
-    let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
-    for (i, file) in files.iter().enumerate() {
-        let instance = read_instance(&file.to_string_lossy())?;
+    let instances = files.iter().map(|file| read_instance(&file.to_string_lossy())).collect::<Result<Vec<_>>>()?;
+    let solve_one = |i: usize| -> Result<(f64, f64)> {
+        let (file, instance) = (&files[i], &instances[i]);
         let solver = solver.reseeded(derive_seed(args.solver.seed, i as u64));
         let start = Instant::now();
-        let outcome = solve_with_stop(&instance, options, &solver, &mut stopwatch(args.solver.time_limit, false))?;
-        seconds.push(start.elapsed().as_secs_f64());
-        let report = validate(&instance, &outcome.plan);
+        let outcome = solve_with_stop(instance, options, &solver, &mut stopwatch(args.solver.time_limit, false))?;
+        let seconds = start.elapsed().as_secs_f64();
+        let report = validate(instance, &outcome.plan);
         if !report.is_valid() {
             bail!("{}: solver {} produced an invalid plan: {}", file.display(), solver.name(), report.violations[0]);
         }
-        atcr.push(report.metrics.atcr);
+        Ok((report.metrics.atcr, seconds))
+    };
+    let (mut atcr, mut seconds) = (Vec::new(), Vec::new());
+    for solved in crate::solver::in_order(files.len(), args.jobs as usize, solve_one) {
+        let (a, s) = solved?;
+        atcr.push(a);
+        seconds.push(s);
     }
     let name = solver.name();
     let atcr = Summary::of(&atcr);

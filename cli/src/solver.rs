@@ -136,3 +136,29 @@ pub fn stopwatch(limit: Option<f64>, verbose: bool) -> impl FnMut(SearchProgress
         limit.is_none_or(|l| elapsed < l)
     }
 }
+
+/// `f(0), ..., f(count - 1)` in that order: with one job lazily on this thread (so that a
+/// caller stopping at a failure solves nothing after it), with several computed first on
+/// `jobs` threads (index `i` on thread `i % jobs`). A panic in a job is raised here again.
+pub fn in_order<'a, T: Send + 'a>(
+    count: usize,
+    jobs: usize,
+    f: impl Fn(usize) -> T + Sync + 'a,
+) -> Box<dyn Iterator<Item = T> + 'a> {
+    if jobs <= 1 || count <= 1 {
+        return Box::new((0..count).map(f));
+    }
+    let mut slots: Vec<Option<T>> = (0..count).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let f = &f;
+        let handles: Vec<_> = (0..jobs.min(count))
+            .map(|j| scope.spawn(move || (j..count).step_by(jobs).map(|i| (i, f(i))).collect::<Vec<_>>()))
+            .collect();
+        for handle in handles {
+            for (i, value) in handle.join().unwrap_or_else(|panic| std::panic::resume_unwind(panic)) {
+                slots[i] = Some(value);
+            }
+        }
+    });
+    Box::new(slots.into_iter().map(|slot| slot.expect("every index was computed by its job")))
+}

@@ -78,6 +78,15 @@ fn generate_solve_validate_round_trip() {
     let summary: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
     assert_eq!(summary["instances"], 3);
     assert!(summary["atcr"]["mean"].as_f64().unwrap() > 0.0);
+    // Two jobs give the plans of one: the same ATCR, the reseeded random policy included.
+    for solver in ["model", "random"] {
+        let atcr = |jobs: &str| {
+            let out = c2t(&["eval", path(&instances), "--solver", solver, "--jobs", jobs, "--json"]);
+            assert!(out.status.success(), "{}", stderr(&out));
+            serde_json::from_str::<serde_json::Value>(&stdout(&out)).unwrap()["atcr"].clone()
+        };
+        assert_eq!(atcr("2"), atcr("1"), "{solver}");
+    }
 }
 
 #[test]
