@@ -37,6 +37,7 @@ pub fn run(args: EvalArgs, device: DeviceChoice) -> Result<()> {
         let solver = solver.reseeded(derive_seed(args.solver.seed, i as u64));
         let start = Instant::now();
         let outcome = solve_with_stop(instance, options, &solver, &mut stopwatch(args.solver.time_limit, false))?;
+        let outcome = args.solver.then_search(instance, outcome)?;
         let seconds = start.elapsed().as_secs_f64();
         let report = validate(instance, &outcome.plan);
         if !report.is_valid() {
@@ -50,12 +51,13 @@ pub fn run(args: EvalArgs, device: DeviceChoice) -> Result<()> {
         atcr.push(a);
         seconds.push(s);
     }
-    let name = solver.name();
+    let name = args.solver.label(solver.name());
     let atcr = Summary::of(&atcr);
     let time = Summary::of(&seconds);
     if args.json {
         let summary = serde_json::json!({
-            "solver": name.name(),
+            "solver": solver.name().name(),
+            "then_search_seconds": args.solver.then_search,
             "instances": files.len(),
             "dir": args.dir.display().to_string(),
             "perception_radius": args.solver.perception_radius,

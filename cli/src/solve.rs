@@ -40,7 +40,7 @@ pub fn run(args: SolveArgs, device: DeviceChoice) -> Result<()> {
     if let Some(mip) = solved.mip {
         eprintln!("exact: {mip}, {:.2}s", started.elapsed().as_secs_f64());
     }
-    let outcome = solved.rollout;
+    let outcome = args.solver.then_search(&instance, solved.rollout)?;
     let report = validate(&instance, &outcome.plan);
     if !report.is_valid() {
         // Never hand out a plan that breaks the rules; this would be a bug in a solver.
@@ -52,7 +52,7 @@ pub fn run(args: SolveArgs, device: DeviceChoice) -> Result<()> {
     eprintln!(
         "{}: {}: ATCR {:.2}% ({} of {} tasks), {} rounds",
         args.instance,
-        solver.name(),
+        args.solver.label(solver.name()),
         m.atcr,
         m.tasks_done,
         m.tasks,

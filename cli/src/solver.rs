@@ -36,6 +36,10 @@ pub struct SolverArgs {
     /// (4x4, say), and keep the best plan.
     #[arg(long)]
     pub beam: Option<Beam>,
+    /// With `--solver model`: then the search from the model's plan for this many seconds
+    /// (it keeps the model's plan unless it finds a better one): the model plus search.
+    #[arg(long, value_name = "SECONDS")]
+    pub then_search: Option<f64>,
     /// With `--solver search` or `exact`: stop after this many seconds, keeping the best
     /// plan so far. Given alone, it is the search's only stop; given with `--iterations`,
     /// the search stops at whichever limit it reaches first.
@@ -81,6 +85,17 @@ impl SolverArgs {
         {
             bail!("--model, --samples, --beam and --symmetries go with --solver model");
         }
+        if let Some(seconds) = self.then_search {
+            if name != SolverName::Model {
+                bail!("--then-search goes with --solver model");
+            }
+            if !(seconds.is_finite() && seconds > 0.0) {
+                bail!("--then-search must be a positive number of seconds");
+            }
+            if self.perception_radius.is_some() {
+                bail!("--then-search plans with full information: leave out --perception-radius");
+            }
+        }
         if name != SolverName::Search && self.iterations.is_some() {
             bail!("--iterations goes with --solver search");
         }
@@ -116,6 +131,25 @@ impl SolverArgs {
                 Solver::Model(Box::new(model.clone()), options)
             }
         })
+    }
+}
+
+impl SolverArgs {
+    /// The solver's name as reports give it, with the search after it under `--then-search`.
+    pub fn label(&self, name: SolverName) -> String {
+        match self.then_search {
+            Some(seconds) => format!("{name} then the search {seconds} s"),
+            None => name.to_string(),
+        }
+    }
+
+    /// The plan after `--then-search`: the search from `planned`'s plan for that long, or
+    /// `planned` itself without the flag.
+    pub fn then_search(&self, instance: &c2t::Instance, planned: c2t::Rollout) -> Result<c2t::Rollout> {
+        match self.then_search {
+            Some(seconds) => Ok(c2t::solve::search_from(instance, planned.plan, &mut stopwatch(Some(seconds), false))?),
+            None => Ok(planned),
+        }
     }
 }
 

@@ -89,6 +89,40 @@ fn generate_solve_validate_round_trip() {
     }
 }
 
+/// `--then-search` improves the model's plan by the search from it, never below the
+/// model's own plan, and is refused without a model or with a time that is not positive.
+#[test]
+fn the_search_after_the_model_keeps_or_improves_its_plan() {
+    let dir = scratch("then-search");
+    let instances = dir.join("instances");
+    let out = c2t(&["generate", "--preset", "T50U3", "--seed", "4", "--count", "3", "--out", path(&instances)]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    let atcr = |extra: &[&str]| {
+        let out = c2t(&[&["eval", path(&instances), "--solver", "model", "--json"][..], extra].concat());
+        assert!(out.status.success(), "{}", stderr(&out));
+        let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+        json["atcr"]["mean"].as_f64().unwrap()
+    };
+    let (model, searched) = (atcr(&[]), atcr(&["--then-search", "0.2"]));
+    assert!(searched >= model, "{searched} below the model's {model}");
+    let instance = instances.join("T50U3-mixed-4-0.json");
+    let out = c2t(&["solve", path(&instance), "--solver", "model", "--then-search", "0.1"]);
+    assert!(out.status.success(), "{}", stderr(&out));
+    assert!(stderr(&out).contains("model then the search 0.1 s: ATCR"), "{}", stderr(&out));
+    for (args, says) in [
+        (&["--solver", "greedy", "--then-search", "1"][..], "--then-search goes with --solver model"),
+        (&["--solver", "model", "--then-search", "0"][..], "--then-search must be a positive number of seconds"),
+        (
+            &["--solver", "model", "--then-search", "1", "--perception-radius", "0.3"][..],
+            "leave out --perception-radius",
+        ),
+    ] {
+        let out = c2t(&[&["solve", path(&instance)][..], args].concat());
+        assert!(!out.status.success());
+        assert!(stderr(&out).contains(says), "{}", stderr(&out));
+    }
+}
+
 #[test]
 fn solve_writes_to_standard_output_by_default() {
     let dir = scratch("stdout");
