@@ -6,7 +6,8 @@
 //   {id, type: 'solve', instance, request}                   -> {plan, trace, report}
 // With `searchMs` above 0 the search then improves the model's plan for that long (the
 // product the project recommends: the model's plan as the search's start); the result's
-// `source` is then {kind: 'search', from: the model's source, modelReport}. Results carry
+// `source` is then {kind: 'search', from: the model's source, modelReport}, and there is no
+// inspection (the page asks for it without the search). Results carry
 // `planningMs`, the time the solver itself took. Replies are
 // {id, ok: true, result} or {id, ok: false, error}; on the way it may
 // post {id, progress: {...}}.
@@ -113,7 +114,6 @@ async function handle(message, progress) {
         const request = { solver: 'search', seed: 0, timeLimitMs: message.searchMs, start: planned.plan };
         result = solve(message.instance, request, (p) => progress({ phase: 'search', ...p }));
         result.source = { kind: 'search', from: planned.source, modelReport: planned.report };
-        if (planned.inspection) result.inspection = planned.inspection;
       }
       result.planningMs = performance.now() - started;
       result.backend = model.backend;

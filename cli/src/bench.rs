@@ -13,7 +13,7 @@ use c2t::search::SearchOptions;
 use c2t::{generate, solve_with_stop, validate, EnvOptions, Instance, Solver, Summary};
 
 use crate::files::load_model;
-use crate::solver::stopwatch;
+use crate::solver::{search_after, stopwatch};
 
 /// The index of the shipped models, by variant (the web page reads it too).
 const MODEL_INDEX: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/index.json");
@@ -144,12 +144,8 @@ fn measure(
         let start = Instant::now();
         let solved =
             solve_with_stop(instance, env, &solver, &mut stopwatch(method.time_limit, false)).and_then(|outcome| {
-                match method.then_search.map(|then| then.seconds_left(start.elapsed().as_secs_f64())) {
-                    Some(seconds) if seconds > 0.0 => {
-                        c2t::solve::search_from(instance, outcome.plan, &mut stopwatch(Some(seconds), false))
-                    }
-                    _ => Ok(outcome),
-                }
+                let seconds = method.then_search.map(|then| then.seconds_left(start.elapsed().as_secs_f64()));
+                search_after(instance, outcome, seconds)
             });
         let outcome = match solved {
             Ok(outcome) => outcome,

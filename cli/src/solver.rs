@@ -132,9 +132,7 @@ impl SolverArgs {
             }
         })
     }
-}
 
-impl SolverArgs {
     /// The solver's name as reports give it, with the search after it under `--then-search`.
     pub fn label(&self, name: SolverName) -> String {
         match self.then_search {
@@ -146,10 +144,22 @@ impl SolverArgs {
     /// The plan after `--then-search`: the search from `planned`'s plan for that long, or
     /// `planned` itself without the flag.
     pub fn then_search(&self, instance: &c2t::Instance, planned: c2t::Rollout) -> Result<c2t::Rollout> {
-        match self.then_search {
-            Some(seconds) => Ok(c2t::solve::search_from(instance, planned.plan, &mut stopwatch(Some(seconds), false))?),
-            None => Ok(planned),
+        Ok(search_after(instance, planned, self.then_search)?)
+    }
+}
+
+/// The search from `planned`'s plan for `seconds`, or `planned` itself when no seconds are
+/// given or left: the model plus search of `--then-search` and of `bench`'s methods.
+pub fn search_after(
+    instance: &c2t::Instance,
+    planned: c2t::Rollout,
+    seconds: Option<f64>,
+) -> Result<c2t::Rollout, c2t::SolveError> {
+    match seconds {
+        Some(seconds) if seconds > 0.0 => {
+            c2t::solve::search_from(instance, planned.plan, &mut stopwatch(Some(seconds), false))
         }
+        _ => Ok(planned),
     }
 }
 
