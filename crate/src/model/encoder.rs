@@ -1,11 +1,13 @@
 //! The dual-branch hybrid attention encoder (section IV.B.b): per layer, multi-head
 //! self-attention and Causal-Graph Attention on the same input, mixed by a learned convex
-//! combination, then residual + BatchNorm, a feed-forward block, residual + BatchNorm.
+//! combination, then residual + BatchNorm, a feed-forward block, residual + BatchNorm
+//! (or LayerNorm in both places, [`EncoderNorm::Layer`]).
 
 use burn::module::Param;
-use burn::nn::{BatchNorm, BatchNormConfig, Linear, LinearConfig};
+use burn::nn::{BatchNorm, BatchNormConfig, LayerNorm, LayerNormConfig, Linear, LinearConfig};
 use burn::prelude::*;
 use burn::tensor::activation::{relu, softmax};
+use serde::{Deserialize, Serialize};
 
 use super::attention::{Attention, AttentionConfig};
 use super::features::CausalOperators;
@@ -88,6 +90,20 @@ impl CausalGraphAttention {
     }
 }
 
+/// How an encoder layer normalizes its two residual sums.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum EncoderNorm {
+    /// The paper's BatchNorm: each feature normalized over the batch's nodes in training
+    /// and with running statistics at inference, statistics that belong to the training
+    /// distribution (and count the padding nodes of a batch of mixed sizes).
+    #[default]
+    Batch,
+    /// Beyond the paper: LayerNorm, each node normalized over its own features, the same
+    /// in training and at inference and for any instance.
+    Layer,
+}
+
 /// Configuration of [`EncoderLayer`].
 #[derive(Config, Debug)]
 pub struct EncoderLayerConfig {
@@ -106,10 +122,15 @@ pub struct EncoderLayerConfig {
     /// stored parameters (see [`super::PolicyConfig::logit_scale`]). Default 1.
     #[config(default = 1.0)]
     pub logit_scale: f64,
+    /// The normalization after each residual connection. Default BatchNorm, the paper's.
+    #[config(default = "EncoderNorm::Batch")]
+    pub norm: EncoderNorm,
 }
 
 impl EncoderLayerConfig {
     pub fn init(&self, device: &Device) -> EncoderLayer {
+        let batch = || (self.norm == EncoderNorm::Batch).then(|| BatchNormConfig::new(self.d_model).init(device));
+        let layer = || (self.norm == EncoderNorm::Layer).then(|| LayerNormConfig::new(self.d_model).init(device));
         EncoderLayer {
             attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             cga: self.max_hops.map(|r| {
@@ -117,15 +138,20 @@ impl EncoderLayerConfig {
             }),
             beta: Param::from_tensor(Tensor::zeros([2], device)),
             logit_scale: self.logit_scale,
-            norm_mix: BatchNormConfig::new(self.d_model).init(device),
+            norm_mix: batch(),
+            layer_norm_mix: layer(),
             feed_forward_in: LinearConfig::new(self.d_model, self.d_ff).init(device),
             feed_forward_out: LinearConfig::new(self.d_ff, self.d_model).init(device),
-            norm_feed_forward: BatchNormConfig::new(self.d_model).init(device),
+            norm_feed_forward: batch(),
+            layer_norm_feed_forward: layer(),
         }
     }
 }
 
 /// One encoder layer, equations (6) to (8).
+///
+/// Of each pair of norms exactly one is present, as [`EncoderLayerConfig::norm`] says; the
+/// BatchNorms keep their field names so that model files from before LayerNorm load.
 #[derive(Module, Debug)]
 pub struct EncoderLayer {
     attention: Attention,
@@ -133,10 +159,12 @@ pub struct EncoderLayer {
     /// The MixConnection logits `beta^(l) = [beta_m, beta_c]` divided by `logit_scale`.
     beta: Param<Tensor<1>>,
     logit_scale: f64,
-    norm_mix: BatchNorm,
+    norm_mix: Option<BatchNorm>,
+    layer_norm_mix: Option<LayerNorm>,
     feed_forward_in: Linear,
     feed_forward_out: Linear,
-    norm_feed_forward: BatchNorm,
+    norm_feed_forward: Option<BatchNorm>,
+    layer_norm_feed_forward: Option<LayerNorm>,
 }
 
 /// What an encoder layer exposes for inspection.
@@ -156,6 +184,15 @@ pub struct LayerInspection {
 /// the features on axis 1.
 pub(crate) fn batch_norm_features(norm: &BatchNorm, x: Tensor<3>) -> Tensor<3> {
     norm.forward(x.swap_dims(1, 2)).swap_dims(1, 2)
+}
+
+/// The norm that is present of a layer's pair, applied to `[batch, nodes, features]`.
+fn normalize(batch: &Option<BatchNorm>, layer: &Option<LayerNorm>, x: Tensor<3>) -> Tensor<3> {
+    match (batch, layer) {
+        (Some(norm), _) => batch_norm_features(norm, x),
+        (None, Some(norm)) => norm.forward(x),
+        (None, None) => x,
+    }
 }
 
 impl EncoderLayer {
@@ -181,9 +218,9 @@ impl EncoderLayer {
             }
             _ => (mha.context, None, None, None),
         };
-        let nodes = batch_norm_features(&self.norm_mix, nodes.add(mixed));
+        let nodes = normalize(&self.norm_mix, &self.layer_norm_mix, nodes.add(mixed));
         let hidden = self.feed_forward_out.forward(relu(self.feed_forward_in.forward(nodes.clone())));
-        let nodes = batch_norm_features(&self.norm_feed_forward, nodes.add(hidden));
+        let nodes = normalize(&self.norm_feed_forward, &self.layer_norm_feed_forward, nodes.add(hidden));
         (nodes, LayerInspection { attention: mha.weights, channel_weights, mix, message_norms })
     }
 }
@@ -263,9 +300,10 @@ impl Encoder {
             .collect()
     }
 
-    /// Every BatchNorm of the encoder, layer by layer, in forward order.
+    /// Every BatchNorm of the encoder, layer by layer, in forward order (none with
+    /// [`EncoderNorm::Layer`]).
     pub(crate) fn batch_norms_mut(&mut self) -> impl Iterator<Item = &mut BatchNorm> {
-        self.layers.iter_mut().flat_map(|layer| [&mut layer.norm_mix, &mut layer.norm_feed_forward])
+        self.layers.iter_mut().flat_map(|layer| [layer.norm_mix.as_mut(), layer.norm_feed_forward.as_mut()]).flatten()
     }
 
     /// # Shapes
@@ -287,5 +325,70 @@ impl Encoder {
             inspections.push(inspection);
         }
         (nodes, inspections)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::generator::{generate, GeneratorConfig, Structure};
+    use crate::instance::Instance;
+    use crate::model::features::node_inputs;
+    use crate::model::{store, PolicyConfig, PolicyNetwork, Variant};
+
+    /// The embeddings of the first instance's nodes when it is encoded alone and when it
+    /// is padded in a batch beside a larger instance, on an autodiff device in training
+    /// mode (BatchNorm then normalizes with the batch's statistics).
+    fn alone_and_in_a_batch(network: &PolicyNetwork, config: &PolicyConfig, device: &Device) -> (Vec<f32>, Vec<f32>) {
+        let small = generate(&GeneratorConfig::new(Structure::Mixed, 6, 2, 1.6), 3, 0).unwrap();
+        let large = generate(&GeneratorConfig::new(Structure::LongChain, 14, 2, 1.6), 3, 1).unwrap();
+        let encode = |batch: &[&Instance]| -> Vec<f32> {
+            let nodes = batch.iter().map(|i| i.num_nodes()).max().unwrap();
+            let inputs = node_inputs(batch, None, config.channel_hops(), nodes, device);
+            let (encoded, _) =
+                network.encoder.forward(inputs.features, inputs.operators.as_ref(), Some(inputs.padding));
+            let n = small.num_nodes();
+            encoded.slice([0..1, 0..n]).into_data().iter::<f32>().collect()
+        };
+        (encode(&[&small]), encode(&[&small, &large]))
+    }
+
+    /// With LayerNorm an instance's embeddings do not depend on what else is in its batch,
+    /// even in training; with the paper's BatchNorm they do, which is what LayerNorm is for.
+    #[test]
+    fn layer_norm_encodes_an_instance_alike_in_any_batch() {
+        let device = Device::flex().autodiff();
+        let small = PolicyConfig::variant(Variant::C2tJa).with_d_model(16).with_n_heads(2).with_d_ff(32);
+        for (norm, independent) in [(EncoderNorm::Layer, true), (EncoderNorm::Batch, false)] {
+            let config = small.clone().with_encoder_norm(Some(norm));
+            let network = config.init(&device).unwrap();
+            let (alone, batched) = alone_and_in_a_batch(&network, &config, &device);
+            let gap = alone.iter().zip(&batched).map(|(a, b)| (a - b).abs()).fold(0.0f32, f32::max);
+            assert_eq!(gap < 1e-4, independent, "{norm:?}: largest difference {gap}");
+        }
+    }
+
+    /// A LayerNorm network saves and loads as itself and holds no BatchNorm; a header
+    /// without the field builds the paper's BatchNorm.
+    #[test]
+    fn a_layer_norm_model_file_loads_as_saved() {
+        let device = Device::flex();
+        let config = PolicyConfig::variant(Variant::C2tJa)
+            .with_d_model(16)
+            .with_n_heads(2)
+            .with_d_ff(32)
+            .with_encoder_norm(Some(EncoderNorm::Layer));
+        let mut network = config.init(&device).unwrap();
+        assert_eq!(network.encoder.batch_norms_mut().count(), 0);
+        let bytes = store::to_bytes(&config, &network, Default::default()).unwrap();
+        let (header, mut loaded) = store::from_bytes(&bytes, &device).unwrap();
+        assert_eq!(header.config, config);
+        assert_eq!(loaded.encoder.batch_norms_mut().count(), 0);
+        assert_eq!(alone_and_in_a_batch(&network, &config, &device), alone_and_in_a_batch(&loaded, &config, &device));
+        let json = serde_json::to_value(PolicyConfig::variant(Variant::C2tJa)).unwrap();
+        let mut old = json.as_object().unwrap().clone();
+        old.remove("encoder_norm");
+        let old: PolicyConfig = serde_json::from_value(serde_json::Value::Object(old)).unwrap();
+        assert_eq!(old.init(&device).unwrap().encoder.batch_norms_mut().count(), 6);
     }
 }

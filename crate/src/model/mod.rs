@@ -35,6 +35,7 @@ pub use burn::prelude::Device;
 use burn::prelude::*;
 
 use decoder::{Decoder, DecoderConfig, EncodedNodes, RoundInputs, RoundOutputs};
+pub use encoder::EncoderNorm;
 use encoder::{Encoder, EncoderConfig, EncoderLayerConfig, LayerInspection};
 use features::NodeInputs;
 
@@ -136,6 +137,14 @@ pub struct PolicyConfig {
     /// still load.
     #[config(default = "None")]
     pub return_when_stuck: Option<bool>,
+    /// Beyond the paper: `Some(EncoderNorm::Layer)` normalizes the encoder's residual sums
+    /// with LayerNorm instead of BatchNorm, each node over its own features, so that the
+    /// encoder computes the same in training and at inference and has no statistics of
+    /// the training distribution to carry to other instances (docs/TRAINING.md). The
+    /// decoder's BatchNorm stays. Default none, as `Some(EncoderNorm::Batch)`: the paper's
+    /// BatchNorm. An option, so that model files from before it still load.
+    #[config(default = "None")]
+    pub encoder_norm: Option<EncoderNorm>,
 }
 
 impl PolicyConfig {
@@ -189,7 +198,8 @@ impl PolicyConfig {
             .with_n_heads(self.n_heads)
             .with_d_ff(self.d_ff)
             .with_max_hops(self.channel_hops())
-            .with_logit_scale(self.logit_scale.unwrap_or(1.0));
+            .with_logit_scale(self.logit_scale.unwrap_or(1.0))
+            .with_norm(self.encoder_norm.unwrap_or_default());
         Ok(PolicyNetwork {
             encoder: EncoderConfig::new(layer).with_n_layers(self.n_layers).init(device),
             decoder: DecoderConfig::new()

@@ -700,12 +700,12 @@ pub fn block_on<F: std::future::Future>(future: F) -> F::Output {
 mod tests {
     use super::*;
     use crate::generator::{generate, GeneratorConfig, Structure};
-    use crate::model::Variant;
+    use crate::model::{EncoderNorm, Variant};
 
     /// Unscored decoding picks on the host ([`allocate_on_host`], here from burn's rounds);
     /// scored or inspected decoding picks on the device ([`allocate`]). Both make the same picks, greedily and
     /// sampled, with and without `return_when_stuck`, on a batch of mixed sizes (the
-    /// smaller padded) of every structure, for two networks.
+    /// smaller padded) of every structure, for three networks (one with LayerNorm).
     #[test]
     fn host_picks_are_the_device_picks() {
         let device = Device::flex();
@@ -715,14 +715,17 @@ mod tests {
             })
             .collect();
         let refs: Vec<&Instance> = instances.iter().collect();
-        for (seed, stuck) in [(0u64, false), (1, true)] {
+        for (seed, stuck, norm) in
+            [(0u64, false, EncoderNorm::Batch), (1, true, EncoderNorm::Batch), (2, true, EncoderNorm::Layer)]
+        {
             let config = PolicyConfig::variant(Variant::C2tJa)
                 .with_d_model(16)
                 .with_n_heads(2)
                 .with_d_ff(32)
                 .with_n_layers(1)
-                .with_distance_prior(Some(seed == 1))
-                .with_return_when_stuck(Some(stuck));
+                .with_distance_prior(Some(seed >= 1))
+                .with_return_when_stuck(Some(stuck))
+                .with_encoder_norm(Some(norm));
             let network = config.init(&device).unwrap();
             for selection in [Selection::Greedy, Selection::Sample(7)] {
                 let decoding = Decoding::new(&network, &config, &device).selection(selection);
