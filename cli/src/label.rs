@@ -1,7 +1,7 @@
 //! `c2t label`: a labelled set for imitation, written batch by batch and resumed after the
 //! last complete batch.
 
-use std::io::Write;
+use std::io::{Seek, SeekFrom, Write};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -50,7 +50,26 @@ pub fn run(args: LabelArgs) -> Result<()> {
     }
     let header = LabelHeader::for_config(&config, iterations);
     let batches = args.instances.div_ceil(header.batch_size);
-    let done = if args.out.exists() {
+    let path = || args.out.display().to_string();
+    // Read, truncated and appended through one handle that holds the file's lock, so that
+    // a second `c2t label` on the same set is refused instead of appending the same
+    // batches again. The lock goes with the process, however it ends.
+    let mut file = std::fs::OpenOptions::new()
+        .read(true)
+        .write(true)
+        .create(true)
+        .truncate(false)
+        .open(&args.out)
+        .with_context(path)?;
+    match file.try_lock() {
+        Ok(()) => {}
+        Err(std::fs::TryLockError::WouldBlock) => bail!(
+            "{} is being labelled by another process, which holds its lock: wait for it to end or stop it",
+            args.out.display()
+        ),
+        Err(std::fs::TryLockError::Error(e)) => return Err(e).with_context(path),
+    }
+    let done = if file.metadata().with_context(path)?.len() > 0 {
         let read = read_labels(&args.out)?;
         if read.set.header != header {
             bail!(
@@ -61,23 +80,18 @@ pub fn run(args: LabelArgs) -> Result<()> {
             );
         }
         // An interrupted batch is dropped and labelled again.
-        let file =
-            std::fs::OpenOptions::new().write(true).open(&args.out).with_context(|| args.out.display().to_string())?;
-        file.set_len(read.complete_len as u64).with_context(|| args.out.display().to_string())?;
+        file.set_len(read.complete_len as u64).with_context(path)?;
         read.set.batches.len()
     } else {
-        std::fs::write(&args.out, header.to_line()).with_context(|| args.out.display().to_string())?;
+        file.write_all(header.to_line().as_bytes()).with_context(path)?;
         0
     };
-    let mut file =
-        std::fs::OpenOptions::new().append(true).open(&args.out).with_context(|| args.out.display().to_string())?;
+    file.seek(SeekFrom::End(0)).with_context(path)?;
     let started = Instant::now();
     for batch in done..batches {
         let labels = header.label_batch(batch, args.threads)?;
         let text: String = labels.iter().map(|l| l.to_line()).collect();
-        file.write_all(text.as_bytes())
-            .and_then(|()| file.sync_data())
-            .with_context(|| args.out.display().to_string())?;
+        file.write_all(text.as_bytes()).and_then(|()| file.sync_data()).with_context(path)?;
         let made = (batch + 1 - done) as f64;
         let left = started.elapsed().as_secs_f64() / made * (batches - batch - 1) as f64;
         eprint!("\rlabelled batch {}/{batches} | done in {left:.0}s   ", batch + 1);

@@ -579,8 +579,8 @@ fn c2t(args: &[&str]) -> std::process::Output {
 }
 
 /// `c2t label` cut short (in the middle of a line) and run again writes the same set as a
-/// run that was never interrupted; a set made with other settings is refused, not
-/// overwritten; and `c2t train` finds a config's set relative to the config file, saves
+/// run that was never interrupted; a set another process holds the lock of, or made with
+/// other settings, is refused, not touched; and `c2t train` finds a config's set relative to the config file, saves
 /// its full path, and imitates it.
 #[test]
 fn a_labelled_set_resumes_after_an_interruption_and_teaches_a_run() {
@@ -607,6 +607,15 @@ fn a_labelled_set_resumes_after_an_interruption_and_teaches_a_run() {
     assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
     assert!(String::from_utf8_lossy(&output.stderr).contains("24 instances in 3 batches"));
     let text = std::fs::read_to_string(&whole).unwrap();
+    // While another process holds the set's lock, labelling it is refused and leaves it as it was.
+    let held = std::fs::File::open(&whole).unwrap();
+    held.lock().unwrap();
+    let output = label(&whole, "20");
+    assert!(!output.status.success());
+    let says = String::from_utf8_lossy(&output.stderr);
+    assert!(says.contains("is being labelled by another process"), "{says}");
+    assert_eq!(std::fs::read_to_string(&whole).unwrap(), text);
+    drop(held);
     let broken = dir.join("broken.jsonl");
     std::fs::write(&broken, &text[..text.len() * 3 / 5]).unwrap();
     assert!(label(&broken, "20").status.success());
