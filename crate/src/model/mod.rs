@@ -162,7 +162,7 @@ impl PolicyConfig {
 
     /// Checks the configuration before it builds anything.
     pub fn check(&self) -> Result<(), ConfigError> {
-        if self.d_model == 0 || self.n_heads == 0 || self.d_model % self.n_heads != 0 {
+        if self.d_model == 0 || self.n_heads == 0 || !self.d_model.is_multiple_of(self.n_heads) {
             return Err(ConfigError::Heads { d_model: self.d_model, n_heads: self.n_heads });
         }
         if self.n_layers == 0 || self.d_ff == 0 || self.max_hops == 0 {

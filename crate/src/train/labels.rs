@@ -225,7 +225,7 @@ impl LabelSet {
     /// holds.
     pub fn batches_of(&self, instances: usize) -> Result<usize, String> {
         let size = self.header.batch_size;
-        if instances == 0 || instances % size != 0 || instances > self.len() {
+        if instances == 0 || !instances.is_multiple_of(size) || instances > self.len() {
             return Err(format!(
                 "{instances} instances are not whole batches of {size} that the set holds (it holds {} complete \
                  batches, {} instances)",
