@@ -337,8 +337,8 @@ mod tests {
     use crate::model::{store, PolicyConfig, PolicyNetwork, Variant};
 
     /// The embeddings of the first instance's nodes when it is encoded alone and when it
-    /// is padded in a batch beside a larger instance, on an autodiff device in training
-    /// mode (BatchNorm then normalizes with the batch's statistics).
+    /// is padded in a batch beside a larger instance, on `device` (on an autodiff device
+    /// BatchNorm takes its training path and normalizes with the batch's statistics).
     fn alone_and_in_a_batch(network: &PolicyNetwork, config: &PolicyConfig, device: &Device) -> (Vec<f32>, Vec<f32>) {
         let small = generate(&GeneratorConfig::new(Structure::Mixed, 6, 2, 1.6), 3, 0).unwrap();
         let large = generate(&GeneratorConfig::new(Structure::LongChain, 14, 2, 1.6), 3, 1).unwrap();
