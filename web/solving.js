@@ -75,6 +75,8 @@ export async function plan() {
     const sample = $('decoding').value === 'sample';
     const samples = sample ? Number($('samples').value) : 0;
     if (sample && !(Number.isInteger(samples) && samples >= 1)) return say('N must be a whole number of at least 1.', 'error');
+    const temperature = sample ? Number($('temperature').value) : 1;
+    if (!(temperature > 0 && Number.isFinite(temperature))) return say('The temperature must be a positive number.', 'error');
     const symmetries = $('symmetries').checked;
     let beam;
     if ($('decoding').value === 'beam') {
@@ -87,8 +89,8 @@ export async function plan() {
     const searchSeconds = Number($('then-search').value);
     if (!(searchSeconds >= 0)) return say('The search after the model takes a time of 0 seconds or more.', 'error');
     // The plan first, without its inspection, which is asked for once the plan is shown.
-    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, symmetries, beam, inspect: false }, searchMs: searchSeconds * 1000 };
-    label = `${choice.model.label}${sample ? `, best of ${samples}` : ''}${beam ? `, beam ${beam.replace('x', ' × ')}` : ''}${symmetries ? ', ×8 symmetries' : ''}${searchSeconds > 0 ? `, then the search ${searchSeconds} s` : ''}`;
+    message = { type: 'plan-model', url: new URL(choice.model.file, location.href).href, backend: $('backend').value, instance, options: { samples, temperature, symmetries, beam, inspect: false }, searchMs: searchSeconds * 1000 };
+    label = `${choice.model.label}${sample ? `, best of ${samples}${temperature !== 1 ? ` at temperature ${temperature}` : ''}` : ''}${beam ? `, beam ${beam.replace('x', ' × ')}` : ''}${symmetries ? ', ×8 symmetries' : ''}${searchSeconds > 0 ? `, then the search ${searchSeconds} s` : ''}`;
   } else if (choice.kind === 'search') {
     const seconds = Number($('time-limit').value);
     if (!(seconds > 0)) return say('The time limit must be a positive number of seconds.', 'error');

@@ -112,9 +112,15 @@ fn solver_of(method: &Method, device: DeviceChoice) -> Result<Solver> {
             Solver::Search(SearchOptions { iterations: *iterations, ..Default::default() }, None)
         }
         MethodKind::Exact => Solver::exact(method.time_limit, None)?,
-        MethodKind::Model { file, samples, symmetries, beam } => Solver::Model(
+        MethodKind::Model { file, samples, temperature, symmetries, beam } => Solver::Model(
             Box::new(load_model(Path::new(file), device)?),
-            InferenceOptions { samples: *samples, symmetries: *symmetries, seed: 0, beam: *beam },
+            InferenceOptions {
+                samples: *samples,
+                temperature: *temperature,
+                symmetries: *symmetries,
+                seed: 0,
+                beam: *beam,
+            },
         ),
     })
 }

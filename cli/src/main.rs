@@ -42,7 +42,9 @@ enum Command {
     Validate(validate::ValidateArgs),
     /// Solve every instance in a folder and summarize the results.
     Eval(eval::EvalArgs),
-    /// Train a policy network with REINFORCE and a greedy-rollout baseline.
+    /// Train a policy network: REINFORCE with a greedy-rollout baseline (the paper's), or
+    /// with a shared baseline, after imitation of the search or of a labelled set (see the
+    /// config).
     Train(train::TrainArgs),
     /// Label a set of instances for imitation: each solved once by the search, the seeds and
     /// plans written as JSON lines.

@@ -7,6 +7,7 @@ use anyhow::{bail, Context, Result};
 use c2t::model::backend::DeviceChoice;
 use c2t::model::decode::{Beam, InferenceOptions};
 use c2t::search::{SearchOptions, SearchProgress};
+use c2t::temperature::Temperature;
 use c2t::{EnvOptions, LoadedModel, Plan, Solver, SolverName};
 
 use crate::files::{load_model, load_model_bytes, read_input};
@@ -29,6 +30,10 @@ pub struct SolverArgs {
     /// With `--solver model`: also sample this many episodes and keep the best plan.
     #[arg(long, default_value_t = 0)]
     pub samples: usize,
+    /// With `--samples`: the temperature the samples are drawn at; below 1 they keep closer
+    /// to the greedy plan, above 1 they spread.
+    #[arg(long, default_value = "1")]
+    pub temperature: Temperature,
     /// With `--solver model`: decode all 8 symmetries of the square and keep the best plan.
     #[arg(long)]
     pub symmetries: bool,
@@ -85,6 +90,9 @@ impl SolverArgs {
         {
             bail!("--model, --samples, --beam and --symmetries go with --solver model");
         }
+        if self.temperature != Temperature::ONE && self.samples == 0 {
+            bail!("--temperature is that of the samples: it goes with --samples");
+        }
         if let Some(seconds) = self.then_search {
             if name != SolverName::Model {
                 bail!("--then-search goes with --solver model");
@@ -126,8 +134,13 @@ impl SolverArgs {
             }
             SolverName::Model => {
                 let Some(model) = model else { bail!("--solver model needs a model") };
-                let options =
-                    InferenceOptions { samples: self.samples, symmetries: self.symmetries, seed, beam: self.beam };
+                let options = InferenceOptions {
+                    samples: self.samples,
+                    temperature: self.temperature,
+                    symmetries: self.symmetries,
+                    seed,
+                    beam: self.beam,
+                };
                 Solver::Model(Box::new(model.clone()), options)
             }
         })

@@ -70,7 +70,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
         let sampled =
-            Decoding::new(&network, &header.config, &autodiff).selection(Selection::Sample(b as u64)).run(&refs)?;
+            Decoding::new(&network, &header.config, &autodiff).selection(Selection::sample(b as u64)).run(&refs)?;
         let rates: Vec<f64> = views.iter().zip(&sampled.rollouts).map(|(i, r)| r.reward / i.total_reward()).collect();
         let advantages: Vec<f32> = shared_advantages(&rates, views_per).iter().map(|&a| a as f32).collect();
         let n = advantages.len();

@@ -164,7 +164,13 @@ impl Suite {
             Some(m) => {
                 let mut method = Method::new(
                     label,
-                    MethodKind::Model { file: m.file.clone(), samples: 0, symmetries: false, beam: None },
+                    MethodKind::Model {
+                        file: m.file.clone(),
+                        samples: 0,
+                        temperature: Default::default(),
+                        symmetries: false,
+                        beam: None,
+                    },
                 );
                 change(&mut method);
                 SuiteMethod::Ready(method)
@@ -258,16 +264,23 @@ pub enum MethodKind {
     Search { iterations: usize },
     /// The exact solver, within the method's time limit.
     Exact,
-    /// A model file, greedy, plus `samples` sampled episodes per view, a beam search per
-    /// view and the 8 symmetries of the square if asked.
-    Model { file: String, samples: usize, symmetries: bool, beam: Option<crate::beam::Beam> },
+    /// A model file, greedy, plus `samples` sampled episodes per view (drawn at
+    /// `temperature`), a beam search per view and the 8 symmetries of the square if asked.
+    Model {
+        file: String,
+        samples: usize,
+        temperature: crate::temperature::Temperature,
+        symmetries: bool,
+        beam: Option<crate::beam::Beam>,
+    },
 }
 
 /// One method of a benchmark: what runs, under which limits, with its label in the tables.
 ///
 /// As text (`c2t bench --solver`), a method is `[LABEL=]KIND[,OPTION...]`: the kind is
 /// `greedy`, `random`, `search`, `exact` or `model:FILE`; a model takes `samples=N`,
-/// `beam=WIDTHxEXPANSION` (beam search), `symmetries`, `radius=R` (partial observability),
+/// `temperature=T` (the samples' temperature, default 1), `beam=WIDTHxEXPANSION` (beam
+/// search), `symmetries`, `radius=R` (partial observability),
 /// and `then-search=SECONDS` (the search warm-started from the model's plan) or
 /// `budget=SECONDS` (the same search, until model and search together have taken that
 /// long); the search and the exact solver take
@@ -319,9 +332,13 @@ impl std::str::FromStr for Method {
         let mut parts = rest.split(',');
         let head = parts.next().unwrap_or_default();
         let mut kind = match head.split_once(':') {
-            Some(("model", file)) if !file.is_empty() => {
-                MethodKind::Model { file: file.to_string(), samples: 0, symmetries: false, beam: None }
-            }
+            Some(("model", file)) if !file.is_empty() => MethodKind::Model {
+                file: file.to_string(),
+                samples: 0,
+                temperature: Default::default(),
+                symmetries: false,
+                beam: None,
+            },
             _ => match crate::SolverName::parse(head).map_err(|e| {
                 // A label with a comma or a colon is read as part of the method: say so when
                 // what follows its `=` is a method.
@@ -361,6 +378,9 @@ impl std::str::FromStr for Method {
                 (Some(("samples", n)), MethodKind::Model { samples, .. }) => {
                     *samples = n.parse().map_err(|_| fail("samples must be a number".into()))?
                 }
+                (Some(("temperature", t)), MethodKind::Model { temperature, .. }) => {
+                    *temperature = t.parse().map_err(|e: crate::temperature::TemperatureError| fail(e.to_string()))?
+                }
                 (None, MethodKind::Model { symmetries, .. }) if option == "symmetries" => *symmetries = true,
                 (Some(("beam", b)), MethodKind::Model { beam, .. }) => {
                     *beam = Some(b.parse().map_err(|e: crate::beam::BeamError| fail(e.to_string()))?)
@@ -371,10 +391,11 @@ impl std::str::FromStr for Method {
                 (Some(("iterations", n)), MethodKind::Search { .. }) => {
                     iterations = Some(n.parse().map_err(|_| fail("iterations must be a number".into()))?)
                 }
-                (Some(("samples" | "beam", _)) | None, _)
-                    if option.starts_with("samples") || option.starts_with("beam") || option == "symmetries" =>
+                (Some(("samples" | "temperature" | "beam", _)) | None, _)
+                    if ["samples", "temperature", "beam"].iter().any(|key| option.starts_with(key))
+                        || option == "symmetries" =>
                 {
-                    return Err(fail("samples, beam and symmetries go with model:FILE".into()))
+                    return Err(fail("samples, temperature, beam and symmetries go with model:FILE".into()))
                 }
                 _ => return Err(fail(format!("unknown option {option:?} for {head}"))),
             }
@@ -399,8 +420,11 @@ impl std::fmt::Display for Method {
             MethodKind::Random => f.write_str("random")?,
             MethodKind::Search { iterations } => write!(f, "search,iterations={iterations}")?,
             MethodKind::Exact => f.write_str("exact")?,
-            MethodKind::Model { file, samples, symmetries, beam } => {
+            MethodKind::Model { file, samples, temperature, symmetries, beam } => {
                 write!(f, "model:{file},samples={samples}")?;
+                if *temperature != crate::temperature::Temperature::ONE {
+                    write!(f, ",temperature={temperature}")?;
+                }
                 if let Some(beam) = beam {
                     write!(f, ",beam={beam}")?;
                 }
@@ -662,6 +686,7 @@ mod tests {
             "m=model:models/a.c2t,samples=16,symmetries",
             "m=model:a.c2t,beam=4x2",
             "m=model:a.c2t,samples=2,beam=1x3,symmetries",
+            "m=model:a.c2t,samples=8,temperature=0.5",
             "m=model:a.c2t,radius=0.3",
             "m=model:a.c2t,then-search=0.1",
             "m=model:a.c2t,budget=0.02",
@@ -694,8 +719,11 @@ mod tests {
             ("oracle", "unknown solver \"oracle\""),
             ("a, b=greedy", "a label may not contain ',' or ':'"),
             ("x: y=model:a.c2t", "a label may not contain ',' or ':'"),
-            ("greedy,samples=3", "samples, beam and symmetries go with model:FILE"),
-            ("search,beam=2x2", "samples, beam and symmetries go with model:FILE"),
+            ("greedy,samples=3", "samples, temperature, beam and symmetries go with model:FILE"),
+            ("search,beam=2x2", "samples, temperature, beam and symmetries go with model:FILE"),
+            ("greedy,temperature=0.5", "samples, temperature, beam and symmetries go with model:FILE"),
+            ("model:a.c2t,samples=4,temperature=0", "temperature \"0\": write a positive number"),
+            ("model:a.c2t,temperature=cold", "temperature \"cold\": write a positive number"),
             ("model:a.c2t,beam=4", "write WIDTHxEXPANSION"),
             ("model:a.c2t,beam=0x4", "write WIDTHxEXPANSION"),
             ("search,then-search=1", "unknown option \"then-search=1\""),

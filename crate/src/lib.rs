@@ -33,6 +33,7 @@ pub mod search;
 pub mod solve;
 pub mod stats;
 pub mod symmetry;
+pub mod temperature;
 #[cfg(feature = "model")]
 pub mod train;
 pub mod validate;

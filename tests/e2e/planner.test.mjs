@@ -220,6 +220,18 @@ test('generate, plan with the model, and play to the end: the ATCR is the CLI\'s
   const atcr = (text) => Number(text.match(/ATCR ([0-9.]+)%/)[1]);
   assert.ok(atcr(best) >= report.metrics.atcr, `best of N: ${best}`);
   assert.match(best, /^C2T-JA, best of 4, ×8 symmetries: /);
+  // At a temperature below 1 the page's plan is the CLI's with the same options.
+  await page.fill('#temperature', '0.3');
+  const cooled = await planWith(page, 'model:c2t-ja');
+  const cooledPlan = join(scratch, 'T50U3-8-cooled.json');
+  cli(['solve', instance, '--solver', 'model', '--model', model, '--samples', '4', '--symmetries', '--temperature', '0.3', '--out', cooledPlan]);
+  const cooledReport = JSON.parse(cli(['validate', instance, cooledPlan, '--json']));
+  assert.match(cooled, /^C2T-JA, best of 4 at temperature 0.3, ×8 symmetries: /);
+  assert.ok(cooled.includes(`ATCR ${cooledReport.metrics.atcr.toFixed(2)}%, ${cooledReport.metrics.tasks_done} of 50 tasks`), `page: ${cooled}; CLI: ${JSON.stringify(cooledReport.metrics)}`);
+  await page.fill('#temperature', '0');
+  await page.click('#plan');
+  await page.waitForFunction(() => /temperature must be a positive number/.test(document.getElementById('status').textContent));
+  await page.fill('#temperature', '1');
   await page.uncheck('#symmetries');
 
   // Beam search with greedy rollouts: the page's plan is the CLI's, and no worse than greedy.

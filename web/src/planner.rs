@@ -7,6 +7,7 @@ use std::rc::Rc;
 use burn::prelude::Device;
 use c2t::model::decode::{plan_async, Beam, InferenceOptions};
 use c2t::model::store::from_bytes;
+use c2t::temperature::{Temperature, TemperatureError};
 use c2t::{EnvOptions, LoadedModel};
 use serde::Deserialize;
 use wasm_bindgen::prelude::*;
@@ -64,8 +65,9 @@ impl Planner {
         to_js(&self.model.header)
     }
 
-    /// Plans an instance: `options = {samples, symmetries, beam, inspect}`, `beam` as
-    /// `"WIDTHxEXPANSION"` (beam search with greedy rollouts). Resolves to `{plan,
+    /// Plans an instance: `options = {samples, temperature, symmetries, beam, inspect}`,
+    /// `temperature` that of the samples (1 when left out), `beam` as `"WIDTHxEXPANSION"`
+    /// (beam search with greedy rollouts). Resolves to `{plan,
     /// trace, report, source, inspection}`, where `source` says which decoding gave the
     /// kept plan and `inspection` (when asked for) is that of the plain greedy decoding.
     pub fn plan(&self, instance: JsValue, options: JsValue) -> Result<js_sys::Promise, JsError> {
@@ -73,6 +75,7 @@ impl Planner {
         #[serde(default, deny_unknown_fields)]
         struct PlanRequest {
             samples: usize,
+            temperature: Option<f32>,
             symmetries: bool,
             beam: Option<String>,
             inspect: bool,
@@ -84,10 +87,19 @@ impl Planner {
             from_js(options, "plan options")?
         };
         let beam = request.beam.as_deref().map(str::parse::<Beam>).transpose().map_err(error)?;
+        let temperature = match request.temperature {
+            Some(t) => Temperature::new(t).ok_or_else(|| error(TemperatureError(t.to_string())))?,
+            None => Temperature::ONE,
+        };
         let model = Rc::clone(&self.model);
         Ok(wasm_bindgen_futures::future_to_promise(async move {
-            let inference =
-                InferenceOptions { samples: request.samples, symmetries: request.symmetries, seed: 0, beam };
+            let inference = InferenceOptions {
+                samples: request.samples,
+                temperature,
+                symmetries: request.symmetries,
+                seed: 0,
+                beam,
+            };
             let planned_model = plan_async(
                 &model.network,
                 &model.header.config,

@@ -90,7 +90,8 @@ fn generate_solve_validate_round_trip() {
 }
 
 /// `--then-search` improves the model's plan by the search from it, never below the
-/// model's own plan, and is refused without a model or with a time that is not positive.
+/// model's own plan, and is refused without a model or with a time that is not positive;
+/// `--temperature` is refused without `--samples` or when it is not positive.
 #[test]
 fn the_search_after_the_model_keeps_or_improves_its_plan() {
     let dir = scratch("then-search");
@@ -115,6 +116,11 @@ fn the_search_after_the_model_keeps_or_improves_its_plan() {
         (
             &["--solver", "model", "--then-search", "1", "--perception-radius", "0.3"][..],
             "leave out --perception-radius",
+        ),
+        (&["--solver", "model", "--temperature", "0.5"][..], "--temperature is that of the samples"),
+        (
+            &["--solver", "model", "--samples", "4", "--temperature", "0"][..],
+            "temperature \"0\": write a positive number",
         ),
     ] {
         let out = c2t(&[&["solve", path(&instance)][..], args].concat());
@@ -241,7 +247,7 @@ fn bench_prints_the_papers_table_layout() {
     let out = c2t(&["bench", "--family", "T20", "--solver", "greedy"]);
     assert!(stderr(&out).contains("family \"T20\""), "{}", stderr(&out));
     let out = c2t(&["bench", "--family", "T20U2", "--solver", "greedy,samples=3"]);
-    assert!(stderr(&out).contains("samples, beam and symmetries go with model:FILE"), "{}", stderr(&out));
+    assert!(stderr(&out).contains("samples, temperature, beam and symmetries go with model:FILE"), "{}", stderr(&out));
 }
 
 /// `--solver model` without `--model` plans with the shipped C2T-JA built into the binary:

@@ -111,7 +111,7 @@ fn every_decoded_plan_is_valid_for_every_variant_and_selection_scored_or_not() {
     let refs: Vec<&Instance> = batch.iter().collect();
     for variant in Variant::ALL {
         let (config, network) = small(variant);
-        for selection in [Selection::Greedy, Selection::Sample(3)] {
+        for selection in [Selection::Greedy, Selection::sample(3)] {
             for options in [EnvOptions::default(), EnvOptions::with_perception_radius(0.3).unwrap()] {
                 let decoded =
                     Decoding::new(&network, &config, &device()).env(options).selection(selection).run(&refs).unwrap();
@@ -220,12 +220,12 @@ fn symmetries_preserve_distances_and_inference_options_only_improve() {
     let distinct = |plans: Vec<&c2t::Plan>| plans.iter().enumerate().filter(|(i, p)| !plans[..*i].contains(*p)).count();
     assert!(distinct(greedy_views.rollouts.iter().map(|r| &r.plan).collect()) > 1, "the 8 views decode to one plan");
     let sampled: Vec<_> = (0..4)
-        .map(|s| Decoding::new(&network, &config, &device()).selection(Selection::Sample(s)).run(&[instance]).unwrap())
+        .map(|s| Decoding::new(&network, &config, &device()).selection(Selection::sample(s)).run(&[instance]).unwrap())
         .collect();
     assert!(distinct(sampled.iter().map(|d| &d.rollouts[0].plan).collect()) > 1, "4 samples gave one plan");
     let greedy =
         plan(&network, &config, instance, EnvOptions::default(), InferenceOptions::default(), &device()).unwrap();
-    let options = InferenceOptions { samples: 4, symmetries: true, seed: 0, beam: None };
+    let options = InferenceOptions { samples: 4, symmetries: true, ..Default::default() };
     let best = plan(&network, &config, instance, EnvOptions::default(), options, &device()).unwrap();
     assert!(validate(instance, &best.plan).is_valid());
     assert!(best.reward >= greedy.reward);
@@ -365,7 +365,7 @@ fn masked_pairs_are_never_chosen_on_hand_made_corner_cases() {
     .unwrap();
     for seed in 0..5 {
         let decoded =
-            Decoding::new(&network, &config, &device()).selection(Selection::Sample(seed)).run(&[&instance]).unwrap();
+            Decoding::new(&network, &config, &device()).selection(Selection::sample(seed)).run(&[&instance]).unwrap();
         let plan = &decoded.rollouts[0].plan;
         assert!(validate(&instance, plan).is_valid());
         assert!(plan.routes.iter().flatten().all(|&t| t == 3), "{plan:?}");
@@ -381,7 +381,7 @@ fn gradients_reach_the_parameters_through_the_log_probabilities() {
     let network = init_seeded(&config, &autodiff, 0);
     let batch = instances(2, 10, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    let decoded = Decoding::new(&network, &config, &autodiff).selection(Selection::Sample(1)).run(&refs).unwrap();
+    let decoded = Decoding::new(&network, &config, &autodiff).selection(Selection::sample(1)).run(&refs).unwrap();
     let loss = decoded.log_probs.sum().neg();
     let grads = loss.backward();
     let params = burn::optim::GradientsParams::from_grads(grads, &network);
@@ -482,7 +482,7 @@ fn under_return_when_stuck_no_uav_goes_home_while_a_task_is_open() {
         let inspected = Decoding::new(&network, config, &device()).inspect(true).run(&refs[..1]).unwrap();
         assert_eq!(inspected.inspection.unwrap().return_when_stuck, rule);
     }
-    for selection in [Selection::Greedy, Selection::Sample(3)] {
+    for selection in [Selection::Greedy, Selection::sample(3)] {
         let core = Decoding::new(&network, &ruled, &device()).selection(selection).run(&refs).unwrap().rollouts;
         let on_device = decode_on_device(&network, &ruled, &refs, selection, &device()).unwrap().rollouts;
         assert_eq!(early(&core), 0, "{selection:?}");
@@ -916,7 +916,7 @@ fn decoding_on_the_device_matches_decoding_with_the_core() {
     let (config, network) = small(Variant::C2tJa);
     let batch = instances(5, 18, 2);
     let refs: Vec<&Instance> = batch.iter().collect();
-    for selection in [Selection::Greedy, Selection::Sample(5)] {
+    for selection in [Selection::Greedy, Selection::sample(5)] {
         let core = Decoding::new(&network, &config, &device()).selection(selection).run(&refs).unwrap();
         let on_device = decode_on_device(&network, &config, &refs, selection, &device()).unwrap();
         // Episodes that end at once would compare nothing of the environments' dynamics.

@@ -163,7 +163,7 @@ impl BatchStep<'_> {
         offset: usize,
     ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let refs: Vec<&Instance> = instances.iter().collect();
-        let sampling = Selection::Sample(derive_seed(self.batch_seed, offset as u64));
+        let sampling = Selection::sample(derive_seed(self.batch_seed, offset as u64));
         let sampled = self.decode(policy, &refs, sampling, true, self.training)?;
         let greedy = self.decode(self.baseline, &refs, Selection::Greedy, false, self.inference)?;
         let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
@@ -185,7 +185,7 @@ impl BatchStep<'_> {
         let views: Vec<Instance> =
             instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
-        let sampling = Selection::Sample(derive_seed(self.batch_seed, offset as u64));
+        let sampling = Selection::sample(derive_seed(self.batch_seed, offset as u64));
         let sampled = self.decode(policy, &refs, sampling, true, self.training)?;
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
         let advantages = shared_advantages(&rates, views_per);

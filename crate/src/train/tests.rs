@@ -203,7 +203,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
                 instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
             let refs: Vec<&Instance> = views.iter().collect();
             let policy_config = config.policy_config().unwrap();
-            let sampling = Selection::Sample(derive_seed(11, 0));
+            let sampling = Selection::sample(derive_seed(11, 0));
             let sampled =
                 Decoding::new(&state.policy, &policy_config, &training).selection(sampling).run(&refs).unwrap();
             let rates = completion_rates(&views, sampled.rollouts.iter().map(|r| r.reward));
@@ -255,7 +255,7 @@ fn a_reinforce_step_makes_above_baseline_episodes_more_likely() {
 
     for sign in [1.0, -1.0] {
         let one = &views[..1];
-        let single = step.decode(&state.policy, &[&one[0]], Selection::Sample(5), true, &training).unwrap();
+        let single = step.decode(&state.policy, &[&one[0]], Selection::sample(5), true, &training).unwrap();
         let before = episode_log_probs(&state.policy, &policy_config, one, &single.rollouts, &training)[0];
         let loss = reinforce_loss(&[sign], single.log_probs, &training);
         let grads = GradientsParams::from_grads(loss.backward(), &state.policy);

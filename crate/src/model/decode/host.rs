@@ -533,7 +533,7 @@ mod tests {
         let (mut rounds, mut ties) = (0, 0);
         for (name, config, network) in networks(&device) {
             let cases = [EnvOptions::default(), partial].into_iter().flat_map(|options| {
-                [Selection::Greedy, Selection::Sample(5)]
+                [Selection::Greedy, Selection::sample(5)]
                     .into_iter()
                     .flat_map(move |selection| [false, true].map(|stuck| (options, selection, stuck)))
             });

@@ -61,17 +61,25 @@ use crate::instance::Instance;
 use crate::mdp::{Env, EnvOptions, MdpError};
 use crate::policy::Rollout;
 use crate::rng::Rng;
+use crate::temperature::Temperature;
 
 /// How each pair of the joint action is picked from the masked distribution.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Selection {
     /// The most probable pair.
     Greedy,
-    /// A pair drawn from the distribution by Gumbel-max, the noise from the core's portable
-    /// generator seeded here: the same draws on every backend and platform, for a run
-    /// repeated with the same seed, and no device-wide generator shared between threads
-    /// (data-parallel training samples on several threads at once).
-    Sample(u64),
+    /// A pair drawn by Gumbel-max from the distribution at a temperature, the noise from
+    /// the core's portable generator seeded with `seed`: the same draws on every backend
+    /// and platform, for a run repeated with the same seed, and no device-wide generator
+    /// shared between threads (data-parallel training samples on several threads at once).
+    Sample { seed: u64, temperature: Temperature },
+}
+
+impl Selection {
+    /// Sampling from the network's own distribution (temperature 1), as training does.
+    pub fn sample(seed: u64) -> Self {
+        Self::Sample { seed, temperature: Temperature::ONE }
+    }
 }
 
 /// The outcome of decoding a batch.
@@ -92,7 +100,7 @@ pub struct Decoded {
 /// greedy picks, no inspection.
 ///
 /// ```ignore
-/// let decoded = Decoding::new(&network, &config, &device).selection(Selection::Sample(7)).run(&batch)?;
+/// let decoded = Decoding::new(&network, &config, &device).selection(Selection::sample(7)).run(&batch)?;
 /// ```
 #[derive(Clone, Copy)]
 pub struct Decoding<'a> {
@@ -520,8 +528,8 @@ fn allocate(
             None => {
                 let index = match selection {
                     Selection::Greedy => masked.detach().argmax(1),
-                    Selection::Sample(seed) => {
-                        let gumbel = gumbel_noise(noise, seed, batch * uavs * nodes);
+                    Selection::Sample { seed, temperature } => {
+                        let gumbel = gumbel_noise(noise, seed, temperature, batch * uavs * nodes);
                         let gumbel = Tensor::<2>::from_data(TensorData::new(gumbel, [batch, uavs * nodes]), &device);
                         masked.detach().add(gumbel).argmax(1)
                     }
@@ -571,7 +579,7 @@ fn allocate_on_host(
     for k in 0..uavs {
         let gumbel: Option<Vec<f32>> = match selection {
             Selection::Greedy => None,
-            Selection::Sample(seed) => Some(gumbel_noise(noise, seed, batch * pairs)),
+            Selection::Sample { seed, temperature } => Some(gumbel_noise(noise, seed, temperature, batch * pairs)),
         };
         for b in 0..batch {
             let open = &mut open[b * pairs..(b + 1) * pairs];
@@ -609,12 +617,15 @@ fn allocate_on_host(
     choices
 }
 
-/// `count` standard Gumbel draws from the generator of [`Selection::Sample`], seeded from
-/// `seed` on first use: one for every pair of the batch per pick, so that the device's and
-/// the host's pickers draw the same noise.
-fn gumbel_noise(noise: &mut Option<Rng>, seed: u64, count: usize) -> Vec<f32> {
+/// `count` Gumbel draws from the generator of [`Selection::Sample`], seeded from `seed` on
+/// first use, each scaled by the temperature: one for every pair of the batch per pick, so
+/// that the device's and the host's pickers draw the same noise. The arg-max of the logits
+/// plus noise scaled by `t` is a draw from the softmax of the logits over `t`; at `t = 1`
+/// the draws are the standard ones, to the bit.
+fn gumbel_noise(noise: &mut Option<Rng>, seed: u64, temperature: Temperature, count: usize) -> Vec<f32> {
     let rng = noise.get_or_insert_with(|| Rng::seed_from(seed));
-    (0..count).map(|_| -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect()
+    let t = temperature.get();
+    (0..count).map(|_| t * -(-(rng.next_f64().max(1e-10)).ln()).ln() as f32).collect()
 }
 
 /// How [`allocate`] picks a round's pairs.
@@ -704,7 +715,7 @@ mod tests {
 
     /// Unscored decoding picks on the host ([`allocate_on_host`], here from burn's rounds);
     /// scored or inspected decoding picks on the device ([`allocate`]). Both make the same picks, greedily and
-    /// sampled, with and without `return_when_stuck`, on a batch of mixed sizes (the
+    /// sampled (at temperature 1 and below), with and without `return_when_stuck`, on a batch of mixed sizes (the
     /// smaller padded) of every structure, for three networks (one with LayerNorm).
     #[test]
     fn host_picks_are_the_device_picks() {
@@ -727,7 +738,8 @@ mod tests {
                 .with_return_when_stuck(Some(stuck))
                 .with_encoder_norm(Some(norm));
             let network = config.init(&device).unwrap();
-            for selection in [Selection::Greedy, Selection::Sample(7)] {
+            let cooled = Selection::Sample { seed: 7, temperature: Temperature::new(0.3).unwrap() };
+            for selection in [Selection::Greedy, Selection::sample(7), cooled] {
                 let decoding = Decoding::new(&network, &config, &device).selection(selection);
                 let plans = |decoded: Decoded| -> Vec<crate::plan::Plan> {
                     decoded.rollouts.into_iter().map(|r| r.plan).collect()
@@ -742,5 +754,28 @@ mod tests {
                 assert!(!stuck || tasks > 0, "{selection:?}: under return_when_stuck the plans do some tasks");
             }
         }
+    }
+
+    /// A pick sampled at temperature `t` is a draw from the softmax of the logits over `t`:
+    /// of two pairs whose logits differ by 1, the higher is picked with probability
+    /// `1 / (1 + e^(-1/t))`, within four standard errors over many draws; and a temperature
+    /// whose noise is far below the gap between the logits gives the greedy picks.
+    #[test]
+    fn sampled_picks_follow_the_softmax_at_their_temperature() {
+        let draws = 20_000;
+        // One UAV, the base (logit 0) and one task (logit 1), `draws` times over.
+        let logits: Vec<f32> = (0..draws).flat_map(|_| [0.0, 1.0]).collect();
+        let feasible = vec![true; 2 * draws];
+        for (t, seed) in [(2.0, 1), (1.0, 2), (0.5, 3), (0.25, 4)] {
+            let selection = Selection::Sample { seed, temperature: Temperature::new(t).unwrap() };
+            let picks = allocate_on_host(&logits, &feasible, [draws, 1, 2], selection, &mut None, false);
+            let share = picks.iter().filter(|&&p| p == 1).count() as f64 / draws as f64;
+            let expected = 1.0 / (1.0 + (-1.0 / t as f64).exp());
+            let error = (expected * (1.0 - expected) / draws as f64).sqrt();
+            assert!((share - expected).abs() < 4.0 * error, "t = {t}: the task picked {share}, expected {expected}");
+        }
+        let tiny = Selection::Sample { seed: 5, temperature: Temperature::new(1e-12).unwrap() };
+        let greedy = allocate_on_host(&logits, &feasible, [draws, 1, 2], Selection::Greedy, &mut None, false);
+        assert_eq!(allocate_on_host(&logits, &feasible, [draws, 1, 2], tiny, &mut None, false), greedy);
     }
 }

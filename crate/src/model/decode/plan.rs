@@ -12,13 +12,15 @@ use crate::model::{PolicyConfig, PolicyNetwork};
 use crate::policy::Rollout;
 use crate::validate::validate;
 
-use super::{beam_search_async, block_on, Beam, DecodeError, Decoding, Inspection, Selection};
+use super::{beam_search_async, block_on, Beam, DecodeError, Decoding, Inspection, Selection, Temperature};
 
 /// Inference-time options beyond plain greedy decoding.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub struct InferenceOptions {
     /// Also decode this many sampled episodes per view and keep the best (best-of-N).
     pub samples: usize,
+    /// The temperature the samples are drawn at (1: the network's own distribution).
+    pub temperature: Temperature,
     /// Decode all 8 symmetries of the square and keep the best.
     pub symmetries: bool,
     /// Seed of the samples' noise: the same seed gives the same samples, and so the same
@@ -106,7 +108,8 @@ pub async fn plan_async(
             view_refs.iter().flat_map(|v| std::iter::repeat_n(*v, options.samples)).collect();
         // In chunks, so that the attention tensors stay within a WebGPU buffer's limits.
         for (c, chunk) in repeated.chunks(SAMPLE_CHUNK).enumerate() {
-            let selection = Selection::Sample(derive_seed(options.seed, c as u64));
+            let selection =
+                Selection::Sample { seed: derive_seed(options.seed, c as u64), temperature: options.temperature };
             let sampled = Decoding::new(network, config, device)
                 .env(env_options)
                 .selection(selection)
