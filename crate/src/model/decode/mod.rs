@@ -72,6 +72,8 @@ pub enum Selection {
     /// the core's portable generator seeded with `seed`: the same draws on every backend
     /// and platform, for a run repeated with the same seed, and no device-wide generator
     /// shared between threads (data-parallel training samples on several threads at once).
+    /// A scored decoding's log-probabilities are those of the network's own distribution
+    /// whatever the temperature, so training samples at temperature 1.
     Sample { seed: u64, temperature: Temperature },
 }
 
