@@ -20,7 +20,7 @@ import { fileURLToPath } from 'node:url';
 const root = join(dirname(fileURLToPath(import.meta.url)), '..');
 const c2t = process.env.C2T_BIN || join(process.env.CARGO_TARGET_DIR || join(homedir(), '.cache', 'c2t', 'target'), 'release', 'c2t');
 const sizes = [['T50U3', 50, 3], ['T100U4', 100, 4], ['T200U6', 200, 6]];
-const model = 'models/cpu-labels-stuck-rl-c2t-ja/model.c2t';
+const model = 'models/cpu-labels-long-rl-c2t-ja/model.c2t';
 const instances = Number(process.env.C2T_BENCH_INSTANCES || 5);
 const repeats = Number(process.env.C2T_BENCH_REPEATS || 5);
 

@@ -256,7 +256,7 @@ fn bench_prints_the_papers_table_layout() {
 fn the_default_model_is_the_shipped_one_from_anywhere() {
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
     let instance = fixtures.join("instances/valid/format-example.json");
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/cpu-labels-long-rl-c2t-ja/model.c2t");
     let elsewhere = scratch("default-model");
     let run = |args: &[&str]| {
         let out = Command::new(env!("CARGO_BIN_EXE_c2t")).args(args).current_dir(&elsewhere).output().unwrap();
@@ -315,7 +315,7 @@ fn bench_jobs_give_the_plans_of_one_job() {
         "--solver",
         "rnd=random",
         "--solver",
-        "sampled=model:models/cpu-labels-stuck-rl-c2t-ja/model.c2t,samples=2",
+        "sampled=model:models/cpu-labels-long-rl-c2t-ja/model.c2t,samples=2",
         "--count",
         "7",
         "--paired-against",
@@ -386,7 +386,7 @@ fn every_suite_runs_at_a_tiny_count() {
 /// that plan. The two ways of giving it time do not go together.
 #[test]
 fn a_models_plan_warm_starts_the_search() {
-    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-labels-stuck-rl-c2t-ja/model.c2t");
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-labels-long-rl-c2t-ja/model.c2t");
     let methods =
         [format!("model:{model}"), format!("model:{model},then-search=0.02"), format!("model:{model},budget=0.05")];
     let mut args = vec!["bench", "--family", "T30U2@1.2", "--count", "4", "--json"];
