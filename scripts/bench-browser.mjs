@@ -12,7 +12,7 @@
 // noisy machine slows them alike; each row is one pass.
 import { chromium } from 'playwright-core';
 import { execFileSync, spawn } from 'node:child_process';
-import { mkdtempSync, rmSync, writeFileSync } from 'node:fs';
+import { mkdtempSync, readFileSync, rmSync, writeFileSync } from 'node:fs';
 import { homedir, tmpdir } from 'node:os';
 import { join, dirname } from 'node:path';
 import { fileURLToPath } from 'node:url';
@@ -20,7 +20,8 @@ import { fileURLToPath } from 'node:url';
 const root = join(dirname(fileURLToPath(import.meta.url)), '..');
 const c2t = process.env.C2T_BIN || join(process.env.CARGO_TARGET_DIR || join(homedir(), '.cache', 'c2t', 'target'), 'release', 'c2t');
 const sizes = [['T50U3', 50, 3], ['T100U4', 100, 4], ['T200U6', 200, 6]];
-const model = 'models/cpu-labels-long-rl-c2t-ja/model.c2t';
+// The index's C2T-JA, as models/index.json names it.
+const model = JSON.parse(readFileSync(join(root, 'models', 'index.json'), 'utf8')).models.find((m) => m.id === 'c2t-ja').file;
 const instances = Number(process.env.C2T_BENCH_INSTANCES || 5);
 const repeats = Number(process.env.C2T_BENCH_REPEATS || 5);
 

@@ -12,11 +12,13 @@ use c2t::{EnvOptions, LoadedModel, Plan, Solver, SolverName};
 
 use crate::files::{load_model, load_model_bytes, read_input};
 
+include!("../../models/shipped.rs");
+
 /// The shipped C2T-JA model, used by `--solver model` without `--model`: its file in the
 /// tree, and its bytes built into the binary, so that a binary run outside the checkout has
 /// it too.
-pub const DEFAULT_MODEL: &str = "models/cpu-labels-long-rl-c2t-ja/model.c2t";
-const DEFAULT_MODEL_BYTES: &[u8] = include_bytes!("../../models/cpu-labels-long-rl-c2t-ja/model.c2t");
+pub const DEFAULT_MODEL: &str = shipped_model!();
+const DEFAULT_MODEL_BYTES: &[u8] = include_bytes!(concat!("../../", shipped_model!()));
 
 #[derive(clap::Args)]
 pub struct SolverArgs {
@@ -24,7 +26,7 @@ pub struct SolverArgs {
     #[arg(long, default_value = "greedy", value_parser = SolverName::parse)]
     pub solver: SolverName,
     /// The model file for `--solver model` (a `.c2t` file); by default the shipped C2T-JA
-    /// model, models/cpu-labels-long-rl-c2t-ja/model.c2t, which the binary carries.
+    /// model (models/index.json's `c2t-ja`), which the binary carries.
     #[arg(long)]
     pub model: Option<PathBuf>,
     /// With `--solver model`: also sample this many episodes and keep the best plan.

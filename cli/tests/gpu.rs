@@ -15,7 +15,9 @@ use c2t::model::decode::{Decoding, Selection};
 use c2t::model::store::from_bytes;
 use c2t::{EnvOptions, Instance};
 
-const MODEL: &[u8] = include_bytes!("../../models/cpu-labels-long-rl-c2t-ja/model.c2t");
+include!("../../models/shipped.rs");
+
+const MODEL: &[u8] = include_bytes!(concat!("../../", shipped_model!()));
 const INSTANCE: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 
 /// The GPU; a test asked to run without one fails, saying why.

@@ -13,6 +13,8 @@ use c2t::model::store::from_bytes;
 use c2t::{EnvOptions, Instance};
 use wasm_bindgen_test::*;
 
+include!("../../models/shipped.rs");
+
 wasm_bindgen_test_configure!(run_in_browser);
 
 /// Written by `c2t generate --preset T20U2 --seed 7` (cli/tests/suite/fixtures.rs checks that
@@ -20,7 +22,7 @@ wasm_bindgen_test_configure!(run_in_browser);
 const NATIVE_T20U2_SEED_7: &str = include_str!("../../tests/fixtures/wasm/T20U2-seed-7.json");
 /// The index's C2T-JA; its decoder normalizes with frozen statistics
 /// (`frozen_decoder_statistics`).
-const C2T_JA: &[u8] = include_bytes!("../../models/cpu-labels-long-rl-c2t-ja/model.c2t");
+const C2T_JA: &[u8] = include_bytes!(concat!("../../", shipped_model!()));
 const AM_JOINT: &[u8] = include_bytes!("../../models/cpu-pomo-lowlr-am-joint/model.c2t");
 /// The index's ablations; their decoders normalize with batch statistics.
 const NO_CGA: &[u8] = include_bytes!("../../models/cpu-imitation-no-cga/model.c2t");

@@ -250,13 +250,25 @@ fn bench_prints_the_papers_table_layout() {
     assert!(stderr(&out).contains("samples, temperature, beam and symmetries go with model:FILE"), "{}", stderr(&out));
 }
 
+/// The model the binary carries (models/shipped.rs) is the one models/index.json names as
+/// the index's C2T-JA, which the page and `c2t bench --suite` load.
+#[test]
+fn the_shipped_model_is_the_index_c2t_ja() {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR")).join("..");
+    let index: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(root.join("models/index.json")).unwrap()).unwrap();
+    let entry = index["models"].as_array().unwrap().iter().find(|m| m["id"] == "c2t-ja").expect("an entry c2t-ja");
+    assert_eq!(entry["file"], shipped_model!());
+    assert!(root.join(shipped_model!()).is_file());
+}
+
 /// `--solver model` without `--model` plans with the shipped C2T-JA built into the binary:
 /// from any working directory, the plan of the shipped file.
 #[test]
 fn the_default_model_is_the_shipped_one_from_anywhere() {
     let fixtures = Path::new(env!("CARGO_MANIFEST_DIR")).join("../tests/fixtures");
     let instance = fixtures.join("instances/valid/format-example.json");
-    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("../models/cpu-labels-long-rl-c2t-ja/model.c2t");
+    let shipped = Path::new(env!("CARGO_MANIFEST_DIR")).join("..").join(shipped_model!());
     let elsewhere = scratch("default-model");
     let run = |args: &[&str]| {
         let out = Command::new(env!("CARGO_BIN_EXE_c2t")).args(args).current_dir(&elsewhere).output().unwrap();
@@ -315,7 +327,7 @@ fn bench_jobs_give_the_plans_of_one_job() {
         "--solver",
         "rnd=random",
         "--solver",
-        "sampled=model:models/cpu-labels-long-rl-c2t-ja/model.c2t,samples=2",
+        concat!("sampled=model:", shipped_model!(), ",samples=2"),
         "--count",
         "7",
         "--paired-against",
@@ -386,7 +398,7 @@ fn every_suite_runs_at_a_tiny_count() {
 /// that plan. The two ways of giving it time do not go together.
 #[test]
 fn a_models_plan_warm_starts_the_search() {
-    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../models/cpu-labels-long-rl-c2t-ja/model.c2t");
+    let model = concat!(env!("CARGO_MANIFEST_DIR"), "/../", shipped_model!());
     let methods =
         [format!("model:{model}"), format!("model:{model},then-search=0.02"), format!("model:{model},budget=0.05")];
     let mut args = vec!["bench", "--family", "T30U2@1.2", "--count", "4", "--json"];

@@ -11,6 +11,8 @@
 //! `cli/tests/gpu.rs` stays a binary of its own: it needs the `wgpu` feature, a second
 //! build of burn that `scripts/test.sh` leaves out.
 
+include!("../../../models/shipped.rs");
+
 mod cli;
 mod fixtures;
 mod model;
