@@ -7,14 +7,14 @@ use std::time::Instant;
 use anyhow::{bail, Context, Result};
 use c2t::model::backend::DeviceChoice;
 use c2t::model::Variant;
-use c2t::train::{BatchProgress, EpochRecord, TrainConfig, TrainError, TrainObserver, TrainState};
+use c2t::train::{BatchProgress, CheckpointNetwork, EpochRecord, TrainConfig, TrainError, TrainObserver, TrainState};
 
 use crate::files::{open_device, read_input, write_atomic};
 
 #[derive(clap::Args)]
 pub struct TrainArgs {
     /// The training configuration (TOML); see `configs/`.
-    #[arg(long, required_unless_present = "resume")]
+    #[arg(long, required_unless_present_any = ["resume", "export"])]
     config: Option<PathBuf>,
     /// The run folder: checkpoint, metrics, curves and the trained model go here.
     #[arg(long)]
@@ -33,6 +33,15 @@ pub struct TrainArgs {
     /// folder's config.toml records the variant trained.
     #[arg(long, conflicts_with = "resume", value_parser = Variant::parse)]
     variant: Option<Variant>,
+    /// Train nothing: write one network of the run's last checkpoint to `--to` as a model
+    /// file: the policy as training left it (accepted or not), the baseline (the last
+    /// accepted policy, what `model.c2t` holds) or the weight average (`average_decay`).
+    #[arg(long, requires = "to", conflicts_with_all = ["config", "resume", "init", "variant"],
+          value_parser = CheckpointNetwork::parse)]
+    export: Option<CheckpointNetwork>,
+    /// The model file `--export` writes.
+    #[arg(long, requires = "export")]
+    to: Option<PathBuf>,
 }
 
 /// A training configuration file.
@@ -120,9 +129,12 @@ impl TrainObserver for RunFolder {
 }
 
 pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
+    let checkpoint = args.out.join("checkpoint.c2tckpt");
+    if let (Some(network), Some(to)) = (args.export, &args.to) {
+        return export(&checkpoint, network, to);
+    }
     std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
     let device = open_device(device)?;
-    let checkpoint = args.out.join("checkpoint.c2tckpt");
     // A new run reads its labelled set once, to record how many instances it walks.
     let mut started_set = None;
     let (config, state) = if args.resume {
@@ -204,5 +216,15 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
     let mut folder = RunFolder { dir: args.out.clone(), started: Instant::now() };
     let state = c2t::train::train(&config, state, labels.as_ref(), &device, &mut folder)?;
     eprintln!("trained {} epochs; the model is {}", state.epoch, args.out.join("model.c2t").display());
+    Ok(())
+}
+
+/// `--export`: one network of a run's checkpoint, written as a model file.
+fn export(checkpoint: &std::path::Path, network: CheckpointNetwork, to: &std::path::Path) -> Result<()> {
+    let bytes = std::fs::read(checkpoint).with_context(|| checkpoint.display().to_string())?;
+    let (epoch, model) =
+        c2t::train::checkpoint_model(&bytes, network).with_context(|| checkpoint.display().to_string())?;
+    write_atomic(to, model)?;
+    eprintln!("wrote the {network} after epoch {epoch} of {} to {}", checkpoint.display(), to.display());
     Ok(())
 }

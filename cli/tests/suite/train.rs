@@ -574,6 +574,58 @@ fn training_decodes_on_the_device_when_asked() {
     assert!(bad.contains("environment") || bad.contains("unknown variant"), "{bad}");
 }
 
+/// `c2t train --export` writes each network of a run's checkpoint as a model file: the
+/// baseline plans as the run's `model.c2t` does, the policy and the weight average give
+/// valid plans, and a run that keeps no average says so.
+#[test]
+fn a_checkpoints_networks_export_as_model_files() {
+    let dir = scratch("export");
+    let config = dir.join("config.toml");
+    let one_epoch = CONFIG.replace("epochs = 4", "epochs = 1");
+    std::fs::write(
+        &config,
+        one_epoch.replace("teacher_iterations = 20", "teacher_iterations = 20\naverage_decay = 0.9"),
+    )
+    .unwrap();
+    let out = dir.join("run");
+    assert!(train(&out, &config, false).wait().unwrap().success());
+    let export = |run: &Path, network: &str| {
+        let to = dir.join(format!("{}-{network}.c2t", run.file_name().unwrap().to_string_lossy()));
+        let output = c2t(&["train", "--out", run.to_str().unwrap(), "--export", network, "--to", to.to_str().unwrap()]);
+        (output, to)
+    };
+    let device = Device::flex();
+    let instances: Vec<Instance> =
+        (0..4).map(|i| generate(&GeneratorConfig::new(Structure::Mixed, 12, 2, 1.8), 99, i).unwrap()).collect();
+    let refs: Vec<&Instance> = instances.iter().collect();
+    let plans = |model: &Path| {
+        let (header, network) = from_bytes(&std::fs::read(model).unwrap(), &device).unwrap();
+        let decoded = Decoding::new(&network, &header.config, &device).run(&refs).unwrap();
+        decoded.rollouts.into_iter().map(|r| r.plan).collect::<Vec<_>>()
+    };
+    let shipped = plans(&out.join("model.c2t"));
+    for network in ["baseline", "policy", "average"] {
+        let (output, model) = export(&out, network);
+        assert!(output.status.success(), "{}", String::from_utf8_lossy(&output.stderr));
+        assert!(String::from_utf8_lossy(&output.stderr).contains(&format!("wrote the {network} after epoch 1")));
+        let exported = plans(&model);
+        for (instance, plan) in instances.iter().zip(&exported) {
+            assert!(c2t::validate(instance, plan).is_valid(), "{network}");
+        }
+        if network == "baseline" {
+            assert_eq!(exported, shipped);
+        }
+    }
+
+    std::fs::write(&config, &one_epoch).unwrap();
+    let plain = dir.join("plain");
+    assert!(train(&plain, &config, false).wait().unwrap().success());
+    let (output, model) = export(&plain, "average");
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("keeps no weight average"));
+    assert!(!model.exists());
+}
+
 fn c2t(args: &[&str]) -> std::process::Output {
     Command::new(env!("CARGO_BIN_EXE_c2t")).args(args).output().unwrap()
 }

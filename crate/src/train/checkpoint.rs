@@ -60,8 +60,8 @@ pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<
     Ok(bytes)
 }
 
-/// Restores a training state (and its config) from [`checkpoint_bytes`].
-pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState), TrainError> {
+/// A checkpoint's header and the blobs after it, checked against the lengths it records.
+fn split(bytes: &[u8]) -> Result<(CheckpointHeader, &[u8]), TrainError> {
     let bad = |what: &str| TrainError::Checkpoint(what.to_string());
     let (length, rest) = bytes.split_at_checked(4).ok_or_else(|| bad("truncated"))?;
     let length = u32::from_le_bytes(length.try_into().expect("four bytes")) as usize;
@@ -71,13 +71,53 @@ pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState
         return Err(bad("not a c2t checkpoint"));
     }
     let [a, b, c] = header.lengths;
-    let d = header.average_length.unwrap_or(0);
-    if rest.len() != a + b + c + d {
+    if rest.len() != a + b + c + header.average_length.unwrap_or(0) {
         return Err(bad("the blobs do not match their recorded lengths"));
     }
     if header.average_length.is_some() != (header.config.average_decay > 0.0) {
         return Err(bad("the weight average does not match the config's average_decay"));
     }
+    Ok((header, rest))
+}
+
+named! {
+    /// A network that a training checkpoint holds, which `c2t train --export` writes out as
+    /// a model file.
+    pub enum CheckpointNetwork as "checkpoint network" {
+        /// The policy as training left it after the checkpoint's epoch, whether or not the
+        /// t-test accepted it, with the BatchNorm statistics of training.
+        Policy = "policy",
+        /// The baseline: the last policy the t-test accepted, calibrated (what the run's
+        /// `model.c2t` holds, without its metadata).
+        Baseline = "baseline",
+        /// The running average of the policy's weights (`average_decay`), with the policy's
+        /// BatchNorm statistics.
+        Average = "average",
+    }
+}
+
+/// One network of a checkpoint ([`checkpoint_bytes`]) as a model file, and the epoch after
+/// which it was saved. A run without `average_decay` holds no average, which is an error.
+pub fn checkpoint_model(bytes: &[u8], network: CheckpointNetwork) -> Result<(usize, Vec<u8>), TrainError> {
+    let (header, rest) = split(bytes)?;
+    let [a, b, c] = header.lengths;
+    let blob = match (network, header.average_length) {
+        (CheckpointNetwork::Policy, _) => &rest[..a],
+        (CheckpointNetwork::Baseline, _) => &rest[a..a + b],
+        (CheckpointNetwork::Average, Some(_)) => &rest[a + b + c..],
+        (CheckpointNetwork::Average, None) => {
+            return Err(TrainError::Checkpoint(
+                "the run keeps no weight average (its config's average_decay is 0)".to_string(),
+            ))
+        }
+    };
+    Ok((header.epoch, blob.to_vec()))
+}
+
+/// Restores a training state (and its config) from [`checkpoint_bytes`].
+pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState), TrainError> {
+    let (header, rest) = split(bytes)?;
+    let [a, b, c] = header.lengths;
     let training = device.clone().autodiff();
     let (_, policy) = store::from_bytes(&rest[..a], &training)?;
     let (_, baseline) = store::from_bytes(&rest[a..a + b], &device.clone().without_autodiff())?;
