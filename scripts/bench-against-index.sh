@@ -18,15 +18,7 @@ if [ $# -eq 0 ]; then
 fi
 index=$(python3 -c "import json; print(next(m['file'] for m in json.load(open('models/index.json'))['models'] if m['id'] == 'c2t-ja'))")
 families=()
-for size in T80U4 T100U4 T120U4; do
-  for structure in mixed divergent convergent long-chain; do
-    if [ "$structure" = mixed ] && [ "$size" != T120U4 ]; then
-      families+=(--family "$size")
-    else
-      families+=(--family "$size-$structure@2.0")
-    fi
-  done
-done
+source scripts/held-out-families.sh
 # The robustness suite's families but its first (Mixed T100U4, already above), as the
 # library lists them.
 while read -r family; do families+=(--family "$family"); done < <(python3 -c "

@@ -11,15 +11,7 @@ export CARGO_TARGET_DIR="${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}"
 c2t="${C2T:-$CARGO_TARGET_DIR/release/c2t}"
 count="${COUNT:-100}"
 families=()
-for size in T80U4 T100U4 T120U4; do
-  for structure in mixed divergent convergent long-chain; do
-    if [ "$structure" = mixed ] && [ "$size" != T120U4 ]; then
-      families+=(--family "$size")
-    else
-      families+=(--family "$size-$structure@2.0")
-    fi
-  done
-done
+source scripts/held-out-families.sh
 solvers=(--solver greedy)
 for dir in "$@"; do
   solvers+=(--solver "$(basename "$dir")=model:$dir/model.c2t")
