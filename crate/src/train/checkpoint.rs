@@ -60,8 +60,16 @@ pub fn checkpoint_bytes(config: &TrainConfig, state: &TrainState) -> Result<Vec<
     Ok(bytes)
 }
 
-/// A checkpoint's header and the blobs after it, checked against the lengths it records.
-fn split(bytes: &[u8]) -> Result<(CheckpointHeader, &[u8]), TrainError> {
+/// The blobs of a checkpoint, in the order [`checkpoint_bytes`] writes them.
+struct Blobs<'a> {
+    policy: &'a [u8],
+    baseline: &'a [u8],
+    optimizer: &'a [u8],
+    average: Option<&'a [u8]>,
+}
+
+/// A checkpoint's header and its blobs, checked against the lengths it records.
+fn split(bytes: &[u8]) -> Result<(CheckpointHeader, Blobs<'_>), TrainError> {
     let bad = |what: &str| TrainError::Checkpoint(what.to_string());
     let (length, rest) = bytes.split_at_checked(4).ok_or_else(|| bad("truncated"))?;
     let length = u32::from_le_bytes(length.try_into().expect("four bytes")) as usize;
@@ -77,7 +85,13 @@ fn split(bytes: &[u8]) -> Result<(CheckpointHeader, &[u8]), TrainError> {
     if header.average_length.is_some() != (header.config.average_decay > 0.0) {
         return Err(bad("the weight average does not match the config's average_decay"));
     }
-    Ok((header, rest))
+    let blobs = Blobs {
+        policy: &rest[..a],
+        baseline: &rest[a..a + b],
+        optimizer: &rest[a + b..a + b + c],
+        average: header.average_length.map(|_| &rest[a + b + c..]),
+    };
+    Ok((header, blobs))
 }
 
 named! {
@@ -90,8 +104,8 @@ named! {
         /// The baseline: the last policy the t-test accepted, calibrated (what the run's
         /// `model.c2t` holds, without its metadata).
         Baseline = "baseline",
-        /// The running average of the policy's weights (`average_decay`), with the policy's
-        /// BatchNorm statistics.
+        /// The running average of the policy's weights and BatchNorm statistics
+        /// (`average_decay`), before the epoch's calibration.
         Average = "average",
     }
 }
@@ -99,12 +113,11 @@ named! {
 /// One network of a checkpoint ([`checkpoint_bytes`]) as a model file, and the epoch after
 /// which it was saved. A run without `average_decay` holds no average, which is an error.
 pub fn checkpoint_model(bytes: &[u8], network: CheckpointNetwork) -> Result<(usize, Vec<u8>), TrainError> {
-    let (header, rest) = split(bytes)?;
-    let [a, b, c] = header.lengths;
-    let blob = match (network, header.average_length) {
-        (CheckpointNetwork::Policy, _) => &rest[..a],
-        (CheckpointNetwork::Baseline, _) => &rest[a..a + b],
-        (CheckpointNetwork::Average, Some(_)) => &rest[a + b + c..],
+    let (header, blobs) = split(bytes)?;
+    let blob = match (network, blobs.average) {
+        (CheckpointNetwork::Policy, _) => blobs.policy,
+        (CheckpointNetwork::Baseline, _) => blobs.baseline,
+        (CheckpointNetwork::Average, Some(average)) => average,
         (CheckpointNetwork::Average, None) => {
             return Err(TrainError::Checkpoint(
                 "the run keeps no weight average (its config's average_decay is 0)".to_string(),
@@ -116,20 +129,16 @@ pub fn checkpoint_model(bytes: &[u8], network: CheckpointNetwork) -> Result<(usi
 
 /// Restores a training state (and its config) from [`checkpoint_bytes`].
 pub fn restore(bytes: &[u8], device: &Device) -> Result<(TrainConfig, TrainState), TrainError> {
-    let (header, rest) = split(bytes)?;
-    let [a, b, c] = header.lengths;
+    let (header, blobs) = split(bytes)?;
     let training = device.clone().autodiff();
-    let (_, policy) = store::from_bytes(&rest[..a], &training)?;
-    let (_, baseline) = store::from_bytes(&rest[a..a + b], &device.clone().without_autodiff())?;
+    let (_, policy) = store::from_bytes(blobs.policy, &training)?;
+    let (_, baseline) = store::from_bytes(blobs.baseline, &device.clone().without_autodiff())?;
     let optimizer = optimizer(&header.config)
-        .from_bytes(Bytes::from_bytes_vec(rest[a + b..a + b + c].to_vec()))
+        .from_bytes(Bytes::from_bytes_vec(blobs.optimizer.to_vec()))
         .map_err(|e| TrainError::Checkpoint(e.to_string()))?;
     let inference = device.clone().without_autodiff();
-    let average = header
-        .average_length
-        .map(|_| store::from_bytes(&rest[a + b + c..], &inference))
-        .transpose()?
-        .map(|(_, network)| network);
+    let average =
+        blobs.average.map(|average| store::from_bytes(average, &inference)).transpose()?.map(|(_, network)| network);
     let state = TrainState {
         epoch: header.epoch,
         average,
