@@ -122,9 +122,10 @@ impl Attention {
     ///
     /// # Shapes
     /// - target: `[batch, target, d_model]`
-    /// - masked: `[batch, source]`, true where a source position must be ignored
+    /// - masked: `[batch, target, source]`, or `[batch, 1, source]` for every target alike;
+    ///   true where a source position must be ignored
     /// - output: see [`AttentionOutput`]
-    pub fn attend(&self, target: Tensor<3>, source: &KeyValues, masked: Option<Tensor<2, Bool>>) -> AttentionOutput {
+    pub fn attend(&self, target: Tensor<3>, source: &KeyValues, masked: Option<Tensor<3, Bool>>) -> AttentionOutput {
         let [batch, length, d_model] = target.dims();
         let query = self.split_heads(self.query.forward(target));
         let scores = query.matmul(source.keys.clone().swap_dims(2, 3));
@@ -135,7 +136,9 @@ impl Attention {
             let mut scores = scores.div_scalar(divisor);
             if let Some(masked) = masked {
                 let [_, heads, _, sources] = scores.dims();
-                let masked = masked.reshape([batch, 1, 1, sources]).repeat_dim(1, heads).repeat_dim(2, length);
+                let [_, rows, _] = masked.dims();
+                let masked = masked.reshape([batch, 1, rows, sources]).repeat_dim(1, heads);
+                let masked = if rows == length { masked } else { masked.repeat_dim(2, length) };
                 scores = scores.mask_fill(masked, MASKED);
             }
             softmax(scores, 3)
@@ -152,6 +155,10 @@ impl Attention {
     /// - masked: `[batch, source]`
     pub fn forward(&self, target: Tensor<3>, source: Tensor<3>, masked: Option<Tensor<2, Bool>>) -> AttentionOutput {
         let kv = self.keys_values(source);
+        let masked = masked.map(|m| {
+            let [batch, sources] = m.dims();
+            m.reshape([batch, 1, sources])
+        });
         self.attend(target, &kv, masked)
     }
 }

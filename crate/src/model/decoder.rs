@@ -126,6 +126,13 @@ pub struct DecoderConfig {
     /// [`DistancePrior`] (beyond the paper). Default false: the paper's logits.
     #[config(default = false)]
     pub distance_prior: bool,
+    /// Whether each UAV's cross-attention (equation 13) attends only to the nodes open to
+    /// it this round and the base (beyond the paper, as the Attention Model masks its
+    /// glimpse). The paper's cross-attention attends to every node whatever the state, so
+    /// the glimpse cannot tell a done or locked task from an open one; masked, it is a
+    /// summary of what the UAV may do now. Default false: the paper's cross-attention.
+    #[config(default = false)]
+    pub masked_glimpse: bool,
 }
 
 /// How far the stored weights of a [`DistancePrior`] are scaled: Adam moves a parameter
@@ -306,6 +313,7 @@ impl DecoderConfig {
             frozen_statistics: self.frozen_statistics,
             cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             distance_prior: self.distance_prior.then(|| DistancePrior::new(DISTANCE_PRIOR_INITIAL, device)),
+            masked_glimpse: self.masked_glimpse,
             d_model: self.d_model,
             tanh_clip: self.tanh_clip,
         }
@@ -324,6 +332,8 @@ pub struct Decoder {
     frozen_statistics: bool,
     cross_attention: Attention,
     distance_prior: Option<DistancePrior>,
+    /// See [`DecoderConfig::masked_glimpse`].
+    masked_glimpse: bool,
     d_model: usize,
     tanh_clip: f64,
 }
@@ -449,6 +459,8 @@ pub(crate) struct RoundWeights {
     pub norm_epsilon: f64,
     /// The distance prior's `[w_leg, w_range]` as they act on the logits.
     pub distance_prior: Option<Tensor<1>>,
+    /// See [`DecoderConfig::masked_glimpse`].
+    pub masked_glimpse: bool,
     pub tanh_clip: f64,
 }
 
@@ -478,6 +490,7 @@ impl Decoder {
             norm_beta: self.uav_norm.beta.val(),
             norm_epsilon: self.uav_norm.epsilon,
             distance_prior: self.distance_prior.as_ref().map(DistancePrior::weights),
+            masked_glimpse: self.masked_glimpse,
             tanh_clip: self.tanh_clip,
         }
     }
@@ -546,6 +559,12 @@ impl Decoder {
         self.distance_prior = weights.map(|w| DistancePrior::new(w, device));
     }
 
+    /// Whether the cross-attention attends only to the nodes open to each UAV and the base
+    /// ([`DecoderConfig::masked_glimpse`]).
+    pub fn masked_glimpse(&self) -> bool {
+        self.masked_glimpse
+    }
+
     /// Prepares the per-encoding projections.
     ///
     /// # Shapes
@@ -580,6 +599,15 @@ impl Decoder {
         let [batch, uavs, _] = inputs.feasible.dims();
         let base = encoded.base.clone().repeat_dim(0, batch).repeat_dim(1, uavs);
         let tasks = inputs.feasible.clone().bool_and(base.clone().bool_not());
+        // The cross-attention's mask: the padding nodes, and with a masked glimpse every
+        // node but the base that is not open to the UAV (a UAV always sees the base, so no
+        // row is empty).
+        let [_, n] = encoded.padding.dims();
+        let glimpse_masked = if self.masked_glimpse {
+            inputs.feasible.clone().bool_or(base.clone()).bool_not()
+        } else {
+            encoded.padding.clone().reshape([batch, 1, n])
+        };
         let bias = match (&self.distance_prior, &encoded.distances) {
             (Some(prior), Some((positions, to_base))) => {
                 Some(prior.forward(positions.clone(), to_base.clone(), inputs.uav_state.clone(), tasks.clone(), base))
@@ -596,7 +624,7 @@ impl Decoder {
         };
         let team = self.uav_attention.forward(uavs.clone(), uavs.clone(), Some(inputs.uav_padding)).context;
         let uavs = self.normalize(team.add(uavs), inputs.round);
-        let uavs = self.cross_attention.attend(uavs, &encoded.cross, Some(encoded.padding.clone())).context;
+        let uavs = self.cross_attention.attend(uavs, &encoded.cross, Some(glimpse_masked)).context;
         let scores = uavs.matmul(encoded.nodes.clone().swap_dims(1, 2)).div_scalar((self.d_model as f32).sqrt());
         let logits = scores.tanh().mul_scalar(self.tanh_clip);
         let logits = match bias {
@@ -662,6 +690,49 @@ mod tests {
                 let got = bias[u * 3 + j];
                 assert!((got - expected).abs() < 1e-5, "UAV {u}, node {j}: {got} against {expected}");
             }
+        }
+    }
+
+    /// Under a masked glimpse a node closed to every UAV and in no history changes no open
+    /// pair's logit, whatever its embedding; under the paper's cross-attention it does.
+    #[test]
+    fn a_masked_glimpse_ignores_the_nodes_closed_to_the_uav() {
+        let device = Device::flex();
+        let (n, d) = (5, 8);
+        let embeddings = |closed: f32| -> Tensor<3> {
+            let values: Vec<f32> = (0..n * d)
+                .map(|i| if i / d == 3 { closed * ((i % d) as f32 - 3.5) } else { ((i * 13 % 11) as f32 - 5.0) / 4.0 })
+                .collect();
+            Tensor::from_data(TensorData::new(values, [1, n, d]), &device)
+        };
+        let positions: Vec<f32> = (0..n * 2).map(|i| ((i * 7 % 10) as f32) / 10.0).collect();
+        let positions = Tensor::<3>::from_data(TensorData::new(positions, [1, n, 2]), &device);
+        let padding = Tensor::<2, Bool>::from_data(TensorData::new(vec![false; n], [1, n]), &device);
+        // Node 3 is closed to both UAVs; node 4 is open to UAV 1 only.
+        let feasible = [true, true, true, false, false, true, false, true, false, true];
+        let history: Vec<bool> = (0..2 * n).map(|k| k % n == 0 || k == 2).collect();
+        let inputs = || RoundInputs {
+            uav_state: Tensor::from_data(TensorData::new(vec![0.5, 0.5, 1.5, 0.3, 0.6, 1.2], [1, 2, 3]), &device),
+            feasible: Tensor::from_data(TensorData::new(feasible.to_vec(), [1, 2, n]), &device),
+            history: Tensor::from_data(TensorData::new(history.clone(), [1, 2, n]), &device),
+            uav_padding: Tensor::from_data(TensorData::new(vec![false; 2], [1, 2]), &device),
+            round: 1,
+        };
+        for masked in [true, false] {
+            let decoder = DecoderConfig::new()
+                .with_d_model(d)
+                .with_n_heads(2)
+                .with_distance_prior(true)
+                .with_masked_glimpse(masked)
+                .init(&device);
+            let logits = |closed: f32| -> Vec<f32> {
+                let encoded = decoder.prepare(embeddings(closed), padding.clone(), positions.clone());
+                decoder.forward(&encoded, inputs()).logits.into_data().try_to_vec::<f32>().unwrap()
+            };
+            let (a, b) = (logits(1.0), logits(-3.0));
+            let open: Vec<usize> = (0..2 * n).filter(|&k| feasible[k]).collect();
+            let moved = open.iter().any(|&k| (a[k] - b[k]).abs() > 1e-5);
+            assert_eq!(moved, !masked, "masked glimpse {masked}: the closed node moved an open pair's logit: {moved}");
         }
     }
 

@@ -122,31 +122,47 @@ pub(crate) fn on_host(device: &Device) -> bool {
 ///
 /// # Shapes
 /// - scores: `[batch, heads, targets, sources]`
-/// - masked: `[batch, sources]`
-pub(crate) fn attention_weights(scores: Tensor<4>, divisor: f32, masked: Option<Tensor<2, Bool>>) -> Tensor<4> {
+/// - masked: `[batch, targets, sources]`, or `[batch, 1, sources]` for every target alike
+pub(crate) fn attention_weights(scores: Tensor<4>, divisor: f32, masked: Option<Tensor<3, Bool>>) -> Tensor<4> {
     let ([batch, heads, targets, sources], device) = (scores.dims(), scores.device());
+    let mask_rows = masked.as_ref().map_or(1, |m| m.dims()[1]);
     // A float tensor of burn's CPU backend reads back as `f32`, and a bool one as `bool`.
     let mut values = scores.into_data().try_into_vec::<f32>().expect("flex's float tensors hold f32");
     let masked = masked.map(|m| m.into_data().try_into_vec::<bool>().expect("flex's bool tensors read back as bool"));
-    scaled_softmax_rows(&mut values, sources, heads * targets, divisor, masked.as_deref());
+    let shape = RowShape { sources, heads, targets, mask_rows };
+    scaled_softmax_rows(&mut values, shape, divisor, masked.as_deref());
     Tensor::from_data(TensorData::new(values, [batch, heads, targets, sources]), &device)
 }
 
+/// The shape of [`attention_weights`]'s rows and of their mask.
+#[derive(Clone, Copy)]
+struct RowShape {
+    sources: usize,
+    heads: usize,
+    targets: usize,
+    /// `targets`, or 1 where every target has the same mask.
+    mask_rows: usize,
+}
+
+impl RowShape {
+    /// The mask row of score row `r` (rows are `[batch, heads, targets]` flattened).
+    #[inline(always)]
+    fn mask_row(&self, r: usize) -> usize {
+        let (b, t) = (r / (self.heads * self.targets), r % self.targets);
+        b * self.mask_rows + if self.mask_rows == 1 { 0 } else { t }
+    }
+}
+
 wide! {
-    /// [`attention_weights`]'s rows, `[batch, rows_per_instance, sources]` flattened; `masked`
-    /// is `[batch, sources]`.
-    fn scaled_softmax_rows(
-        values: &mut [f32],
-        sources: usize,
-        rows_per_instance: usize,
-        divisor: f32,
-        masked: Option<&[bool]>,
-    ) {
+    /// [`attention_weights`]'s rows, `[batch, heads, targets, sources]` flattened; `masked`
+    /// is `[batch, shape.mask_rows, sources]`.
+    fn scaled_softmax_rows(values: &mut [f32], shape: RowShape, divisor: f32, masked: Option<&[bool]>) {
+        let sources = shape.sources;
         for (r, row) in values.chunks_exact_mut(sources).enumerate() {
             match masked {
                 Some(masked) => {
-                    let b = r / rows_per_instance;
-                    for (x, &m) in row.iter_mut().zip(&masked[b * sources..(b + 1) * sources]) {
+                    let m = shape.mask_row(r);
+                    for (x, &m) in row.iter_mut().zip(&masked[m * sources..(m + 1) * sources]) {
                         let scaled = *x / divisor;
                         *x = if m { super::attention::MASKED } else { scaled };
                     }
@@ -205,7 +221,8 @@ mod tests {
     }
 
     /// The host's attention weights are burn's `div_scalar`, `mask_fill` and `softmax` to
-    /// rounding, with and without a mask, a fully masked row included.
+    /// rounding, without a mask, with one for every target alike and with one per target,
+    /// fully masked rows included.
     #[test]
     fn host_attention_weights_are_burns() {
         let device = Device::flex();
@@ -213,17 +230,22 @@ mod tests {
         let values: Vec<f32> =
             (0..batch * heads * targets * sources).map(|i| ((i * 29 % 97) as f32 - 48.0) / 5.0).collect();
         let scores = Tensor::<4>::from_data(TensorData::new(values, [batch, heads, targets, sources]), &device);
-        let mut mask = vec![false; batch * sources];
-        mask[1] = true;
-        mask[3] = true;
-        mask[sources..].fill(true);
-        for masked in [None, Some(mask)] {
-            let masked = masked.map(|m| Tensor::<2, Bool>::from_data(TensorData::new(m, [batch, sources]), &device));
+        let mut shared = vec![false; batch * sources];
+        shared[1] = true;
+        shared[3] = true;
+        shared[sources..].fill(true);
+        let mut per_target: Vec<bool> = (0..batch * targets * sources).map(|i| (i * 7 % 5) < 2).collect();
+        per_target[sources..2 * sources].fill(true);
+        for masked in [None, Some((shared, 1)), Some((per_target, targets))] {
+            let masked = masked
+                .map(|(m, rows)| Tensor::<3, Bool>::from_data(TensorData::new(m, [batch, rows, sources]), &device));
             let ours =
                 attention_weights(scores.clone(), 4.0, masked.clone()).into_data().try_into_vec::<f32>().unwrap();
             let mut reference = scores.clone().div_scalar(4.0);
             if let Some(masked) = masked {
-                let masked = masked.reshape([batch, 1, 1, sources]).repeat_dim(1, heads).repeat_dim(2, targets);
+                let rows = masked.dims()[1];
+                let masked = masked.reshape([batch, 1, rows, sources]).repeat_dim(1, heads);
+                let masked = if rows == targets { masked } else { masked.repeat_dim(2, targets) };
                 reference = reference.mask_fill(masked, super::super::attention::MASKED);
             }
             let reference = burn::tensor::activation::softmax(reference, 3).into_data().try_into_vec::<f32>().unwrap();

@@ -145,6 +145,13 @@ pub struct PolicyConfig {
     /// BatchNorm. An option, so that model files from before it still load.
     #[config(default = "None")]
     pub encoder_norm: Option<EncoderNorm>,
+    /// Beyond the paper: `Some(true)` restricts each UAV's cross-attention to the nodes open
+    /// to it this round and the base ([`decoder::DecoderConfig::masked_glimpse`]), as the
+    /// Attention Model masks its glimpse. Default none, as `Some(false)`: the paper's
+    /// cross-attention over every node. An option, so that model files from before it
+    /// still load.
+    #[config(default = "None")]
+    pub masked_glimpse: Option<bool>,
 }
 
 impl PolicyConfig {
@@ -210,6 +217,7 @@ impl PolicyConfig {
                 .with_round_statistics(self.round_statistics.unwrap_or(0))
                 .with_frozen_statistics(self.frozen_decoder_statistics.unwrap_or(false))
                 .with_distance_prior(self.distance_prior.unwrap_or(false))
+                .with_masked_glimpse(self.masked_glimpse.unwrap_or(false))
                 .init(device),
         })
     }

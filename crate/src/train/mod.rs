@@ -244,6 +244,9 @@ pub fn initial_state_from(
             network.encoder.set_logit_scale(policy_config.logit_scale.unwrap_or(1.0));
             // The return rule is one of decoding, not of the weights.
             header.config.return_when_stuck = policy_config.return_when_stuck;
+            // So is the glimpse's mask: the weights are those of the same network, which
+            // then attends to fewer nodes.
+            header.config.masked_glimpse = policy_config.masked_glimpse;
             // A model without the distance prior may start a run that has one: the prior
             // starts from its initial weights on top of the model's logits.
             let wants_prior = policy_config.distance_prior.unwrap_or(false);

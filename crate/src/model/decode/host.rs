@@ -74,6 +74,7 @@ pub(super) struct HostDecoder {
     norm_beta: Vec<f32>,
     norm_epsilon: f32,
     distance_prior: Option<[f32; 2]>,
+    masked_glimpse: bool,
     tanh_clip: f32,
 }
 
@@ -208,6 +209,7 @@ impl HostDecoder {
             norm_beta: std::mem::take(&mut values[affine[1]]),
             norm_epsilon: weights.norm_epsilon as f32,
             distance_prior: prior.map(|at| [values[at][0], values[at][1]]),
+            masked_glimpse: weights.masked_glimpse,
             tanh_clip: weights.tanh_clip as f32,
         };
         Ok((decoder, take_encoding(&mut values, &encoding)))
@@ -289,12 +291,20 @@ impl HostDecoder {
             }
         }
 
-        // The cross-attention to the nodes that are not padding, then the clipped logits.
+        // The cross-attention to the nodes that are not padding (with a masked glimpse, to
+        // the base and the nodes open to the UAV), then the clipped logits.
         let cross_q = self.cross[0].apply_rows(&normed, &live, uavs);
         let padding = &e.encoding.padding[e.b * nodes..(e.b + 1) * nodes];
         let mut attended = vec![0.0f32; uavs * d];
         let mut weights = vec![0.0f32; nodes];
+        let mut hidden = padding.to_vec();
         for &u in &live {
+            if self.masked_glimpse {
+                let open_to = e.feasible(u);
+                for (j, hide) in hidden.iter_mut().enumerate() {
+                    *hide = j != 0 && !open_to[j];
+                }
+            }
             for h in 0..heads {
                 let query = &cross_q[head(u, h)];
                 let at = (e.b * heads + h) * d_head * nodes;
@@ -302,8 +312,8 @@ impl HostDecoder {
                 for (c, &qc) in query.iter().enumerate() {
                     axpy(&mut weights, qc, &e.encoding.keys_t[at + c * nodes..at + (c + 1) * nodes]);
                 }
-                for (w, &pad) in weights.iter_mut().zip(padding) {
-                    *w = if pad { f32::NEG_INFINITY } else { *w / head_scale };
+                for (w, &hide) in weights.iter_mut().zip(&hidden) {
+                    *w = if hide { f32::NEG_INFINITY } else { *w / head_scale };
                 }
                 softmax(&mut weights);
                 let out = &mut attended[head(u, h)];
@@ -476,22 +486,25 @@ mod tests {
     }
 
     /// Small networks of every decoder the variants build: PHA or not, the distance prior
-    /// or not, per-round statistics or not (made up, as calibration would leave them).
+    /// or not, per-round statistics or not (made up, as calibration would leave them), the
+    /// masked glimpse or not.
     fn networks(device: &Device) -> Vec<(String, PolicyConfig, PolicyNetwork)> {
         let mut out = Vec::new();
         let mut seeded = Seeded(Rng::seed_from(31), Vec::new());
-        for (variant, prior, by_round) in [
-            (Variant::C2tJa, true, false),
-            (Variant::C2tJa, false, true),
-            (Variant::NoPha, true, false),
-            (Variant::AmJoint, false, false),
+        for (variant, prior, by_round, masked) in [
+            (Variant::C2tJa, true, false, false),
+            (Variant::C2tJa, false, true, false),
+            (Variant::C2tJa, true, false, true),
+            (Variant::NoPha, true, false, false),
+            (Variant::AmJoint, false, false, true),
         ] {
             let config = PolicyConfig::variant(variant)
                 .with_d_model(32)
                 .with_n_heads(4)
                 .with_d_ff(32)
                 .with_n_layers(1)
-                .with_distance_prior(Some(prior));
+                .with_distance_prior(Some(prior))
+                .with_masked_glimpse(Some(masked));
             let mut network = config.init(device).unwrap().map(&mut seeded);
             // Running statistics are not parameters: these replace a fresh norm's identity.
             let norm = network.decoder.batch_norm_mut();
@@ -502,7 +515,11 @@ mod tests {
                 let var = seeded.tensor([3, 32], 0.5, 2.0, device);
                 network.decoder.set_round_norm(Some(RoundNorm::from_statistics(mean, var)));
             }
-            out.push((format!("{variant:?}, prior {prior}, by round {by_round}"), config, network));
+            out.push((
+                format!("{variant:?}, prior {prior}, by round {by_round}, masked glimpse {masked}"),
+                config,
+                network,
+            ));
         }
         out
     }

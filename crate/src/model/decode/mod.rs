@@ -718,7 +718,7 @@ mod tests {
     /// Unscored decoding picks on the host ([`allocate_on_host`], here from burn's rounds);
     /// scored or inspected decoding picks on the device ([`allocate`]). Both make the same picks, greedily and
     /// sampled (at temperature 1 and below), with and without `return_when_stuck`, on a batch of mixed sizes (the
-    /// smaller padded) of every structure, for three networks (one with LayerNorm).
+    /// smaller padded) of every structure, for three networks (one with LayerNorm and a masked glimpse).
     #[test]
     fn host_picks_are_the_device_picks() {
         let device = Device::flex();
@@ -731,6 +731,7 @@ mod tests {
         for (seed, stuck, norm) in
             [(0u64, false, EncoderNorm::Batch), (1, true, EncoderNorm::Batch), (2, true, EncoderNorm::Layer)]
         {
+            // The third network also masks its glimpse.
             let config = PolicyConfig::variant(Variant::C2tJa)
                 .with_d_model(16)
                 .with_n_heads(2)
@@ -738,7 +739,8 @@ mod tests {
                 .with_n_layers(1)
                 .with_distance_prior(Some(seed >= 1))
                 .with_return_when_stuck(Some(stuck))
-                .with_encoder_norm(Some(norm));
+                .with_encoder_norm(Some(norm))
+                .with_masked_glimpse(Some(seed == 2));
             let network = config.init(&device).unwrap();
             let cooled = Selection::Sample { seed: 7, temperature: Temperature::new(0.3).unwrap() };
             for selection in [Selection::Greedy, Selection::sample(7), cooled] {
