@@ -6,6 +6,6 @@
 // that `include_bytes!(concat!("<path to the root>/", shipped_model!()))` works.
 macro_rules! shipped_model {
     () => {
-        "models/cpu-labels-long-rl-c2t-ja/model.c2t"
+        "models/cpu-glimpse-rl-c2t-ja/model.c2t"
     };
 }
