@@ -559,12 +559,6 @@ impl Decoder {
         self.distance_prior = weights.map(|w| DistancePrior::new(w, device));
     }
 
-    /// Whether the cross-attention attends only to the nodes open to each UAV and the base
-    /// ([`DecoderConfig::masked_glimpse`]).
-    pub fn masked_glimpse(&self) -> bool {
-        self.masked_glimpse
-    }
-
     /// Prepares the per-encoding projections.
     ///
     /// # Shapes
@@ -602,10 +596,10 @@ impl Decoder {
         // The cross-attention's mask: the padding nodes, and with a masked glimpse every
         // node but the base that is not open to the UAV (a UAV always sees the base, so no
         // row is empty).
-        let [_, n] = encoded.padding.dims();
         let glimpse_masked = if self.masked_glimpse {
             inputs.feasible.clone().bool_or(base.clone()).bool_not()
         } else {
+            let [_, n] = encoded.padding.dims();
             encoded.padding.clone().reshape([batch, 1, n])
         };
         let bias = match (&self.distance_prior, &encoded.distances) {
