@@ -6,6 +6,6 @@
 // that `include_bytes!(concat!("<path to the root>/", shipped_model!()))` works.
 macro_rules! shipped_model {
     () => {
-        "models/cpu-glimpse-rl-c2t-ja/model.c2t"
+        "models/cpu-glimpse-dagger-rl-c2t-ja/model.c2t"
     };
 }
