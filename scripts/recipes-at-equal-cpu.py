@@ -5,7 +5,9 @@ committed metrics of its stages (docs/TRAINING.md, *Recipes at equal CPU time*).
 Usage: python3 scripts/recipes-at-equal-cpu.py        (prints a Markdown table)
 
 Every path starts from the same 100,000 labelled plans (stage 10, about 1.9 CPU-hours, not
-counted here) and every stage used seed 148, so they share one validation set. A stage's
+counted here) and every stage of them used seed 148, so they share one validation set (a
+stage with another seed, such as stage 16's 149, validates on another set and cannot be a
+row here). A stage's
 CPU time is its epochs' wall-clock seconds times its two workers, so epochs that shared the
 cores with other work count more than they cost.
 """
@@ -19,10 +21,6 @@ PATHS = [
     ("labelled imitation (stage 14, 11 epochs), then REINFORCE (stage 15)", [
         ("14", "models/experiments/labels-long-c2t-ja.metrics.jsonl", 11),
         ("15", "models/cpu-labels-long-rl-c2t-ja/metrics.jsonl", None),
-    ]),
-    ("labelled imitation (stage 14, 11 epochs), then more of it (stage 16)", [
-        ("14", "models/experiments/labels-long-c2t-ja.metrics.jsonl", 11),
-        ("16", "models/experiments/labels-more-c2t-ja.metrics.jsonl", None),
     ]),
     ("masked glimpse: labelled imitation (stage 20, 8 epochs), then REINFORCE (stage 21)", [
         ("20", "models/experiments/labels-glimpse-c2t-ja.metrics.jsonl", 8),
