@@ -50,6 +50,15 @@ pub struct TrainConfig {
     /// that the network learns the teacher's moves in states its own moves lead to, with its
     /// own moves as the history the decoder attends over (a DAgger-style relabelling).
     pub teacher_start: TeacherStart,
+    /// Beyond the paper: in the REINFORCE epochs, the imitation loss of each batch's
+    /// instances (as the imitation epochs compute it, with their teacher settings:
+    /// `teacher_start`, `teacher_iterations`, `teacher_order`, `teacher_scoring` or
+    /// `teacher_beam`) times this weight is added to REINFORCE's loss, so that the policy
+    /// keeps the teacher's moves while REINFORCE chooses among about equally good plans.
+    /// The imitation loss is a sum of log-probabilities over an episode's rounds and its
+    /// gradient is tens of times REINFORCE's, so useful weights are small (about 0.01).
+    /// Default 0: REINFORCE alone.
+    pub imitation_weight: f64,
     /// A beam (`"2x2"`, say) makes the imitation teacher the baseline network's own beam
     /// search with greedy rollouts ([`crate::model::decode::beam_search`]) instead of the
     /// search solver: the policy learns to pick in one greedy pass what its last accepted
@@ -180,6 +189,7 @@ impl Default for TrainConfig {
             imitation_epochs: 0,
             teacher_iterations: 200,
             teacher_start: TeacherStart::default(),
+            imitation_weight: 0.0,
             teacher_beam: None,
             labels: None,
             label_instances: None,
@@ -254,7 +264,21 @@ impl TrainConfig {
             ));
         }
         let searching_teacher = config.teacher_beam.is_none() && config.labels.is_none();
-        if config.imitation_epochs > 0 && searching_teacher && config.teacher_iterations == 0 {
+        if !(config.imitation_weight.is_finite() && config.imitation_weight >= 0.0) {
+            return Err(TrainError::Config(format!(
+                "imitation_weight ({}) must be a number of at least 0",
+                config.imitation_weight
+            )));
+        }
+        let imitating = config.imitation_epochs > 0 || config.imitation_weight > 0.0;
+        if config.imitation_weight > 0.0 && config.labels.is_some() {
+            return Err(TrainError::Config(
+                "imitation_weight: the labelled set teaches only the imitation epochs; the REINFORCE epochs' \
+                 imitation term needs the search or the beam as its teacher (remove labels)"
+                    .into(),
+            ));
+        }
+        if imitating && searching_teacher && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));
         }
         if config.labels.is_some() {

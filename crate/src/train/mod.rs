@@ -130,6 +130,10 @@ pub struct EpochRecord {
     pub mean_loss: f64,
     /// Mean gradient L2 norm before clipping.
     pub mean_grad_norm: f64,
+    /// Under `imitation_weight`, the mean imitation term of the REINFORCE epoch's batches
+    /// (before the weight; `mean_loss` includes it weighted).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_imitation_loss: Option<f64>,
     /// Greedy validation ATCR of the policy and of the baseline (before any update), in percent.
     pub validation_atcr: f64,
     pub baseline_validation_atcr: f64,
@@ -339,6 +343,7 @@ pub fn train(
         let epoch = state.epoch + 1;
         let started = observer.now();
         let (mut sampled_sum, mut baseline_sum, mut loss_sum, mut norm_sum, mut count) = (0.0, 0.0, 0.0, 0.0, 0usize);
+        let mut imitation_sum = 0.0;
         let imitation = epoch <= config.imitation_epochs;
         for batch in 0..batches {
             let labelled = match labels {
@@ -369,7 +374,7 @@ pub fn train(
                 training: &training,
                 inference: &inference,
             };
-            let StepResult { loss: loss_value, grads, rates: r, baseline_rates: rb } =
+            let StepResult { loss: loss_value, grads, rates: r, baseline_rates: rb, imitation_loss } =
                 step.run(&state.policy, &instances)?;
             let mut norm = GradNorm { grads: &grads, sum: 0.0 };
             state.policy.visit(&mut norm);
@@ -382,6 +387,7 @@ pub fn train(
             sampled_sum += r.iter().sum::<f64>();
             baseline_sum += rb.iter().sum::<f64>();
             loss_sum += loss_value * n as f64;
+            imitation_sum += imitation_loss * n as f64;
             norm_sum += norm * n as f64;
             count += n;
             observer.batch_done(BatchProgress {
@@ -412,6 +418,7 @@ pub fn train(
             baseline_train_atcr: 100.0 * baseline_sum / count as f64,
             mean_loss: loss_sum / count as f64,
             mean_grad_norm: norm_sum / count as f64,
+            mean_imitation_loss: (!imitation && config.imitation_weight > 0.0).then(|| imitation_sum / count as f64),
             validation_atcr: mean(&policy_validation),
             baseline_validation_atcr: mean(&state.baseline_validation),
             p_value,

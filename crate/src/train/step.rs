@@ -17,6 +17,9 @@ use super::{
     TrainConfig, TrainError,
 };
 
+/// The seed stream of the imitation term in REINFORCE steps (`imitation_weight`).
+const IMITATION_TERM_STREAM: u64 = 0x696d_6974;
+
 /// Sums the squared gradients of every float parameter.
 pub(super) struct GradNorm<'a> {
     pub(super) grads: &'a GradientsParams,
@@ -57,6 +60,9 @@ pub(super) struct StepResult {
     /// The rates they are compared with: the baseline's, the views' means under the shared
     /// baseline, or the teacher's starting plans'.
     pub(super) baseline_rates: Vec<f64>,
+    /// The imitation term of a REINFORCE step under `imitation_weight` (the share's part
+    /// of the batch mean, before the weight), as a value; 0 otherwise.
+    pub(super) imitation_loss: f64,
 }
 
 impl BatchStep<'_> {
@@ -88,19 +94,20 @@ impl BatchStep<'_> {
             }
             results
         });
-        let mut loss = 0.0;
+        let (mut loss, mut imitation_loss) = (0.0, 0.0);
         let (mut rates, mut baseline_rates) = (Vec::new(), Vec::new());
         let mut parts = Vec::with_capacity(results.len());
         for result in results {
             let part = result?;
             loss += part.loss;
+            imitation_loss += part.imitation_loss;
             rates.extend(part.rates);
             baseline_rates.extend(part.baseline_rates);
             parts.push(part.grads);
         }
         let mut sum = GradSum { parts, sum: GradientsParams::new() };
         policy.visit(&mut sum);
-        Ok(StepResult { loss, grads: sum.sum, rates, baseline_rates })
+        Ok(StepResult { loss, grads: sum.sum, rates, baseline_rates, imitation_loss })
     }
 
     /// One worker's share: `instances` are the batch's from index `offset` on, and the
@@ -113,26 +120,39 @@ impl BatchStep<'_> {
         offset: usize,
         batch_len: usize,
     ) -> Result<StepResult, TrainError> {
-        let (loss, r, rb) = if self.imitation {
-            let networks = Networks {
-                policy,
-                baseline: self.baseline,
-                config: self.policy_config,
-                training: self.training,
-                inference: self.inference,
-            };
+        let networks = Networks {
+            policy,
+            baseline: self.baseline,
+            config: self.policy_config,
+            training: self.training,
+            inference: self.inference,
+        };
+        let scale = instances.len() as f64 / batch_len as f64;
+        let (loss, r, rb, imitation_value) = if self.imitation {
             let labelled = self.labelled.map(|l| &l[offset..offset + instances.len()]);
-            imitation_loss(self.config, &networks, instances, labelled, offset, self.batch_seed)?
+            let (loss, r, rb) = imitation_loss(self.config, &networks, instances, labelled, offset, self.batch_seed)?;
+            (loss, r, rb, 0.0)
         } else {
-            match self.config.baseline {
+            let (mut loss, r, rb) = match self.config.baseline {
                 BaselineKind::GreedyRollout => self.greedy_rollout_loss(policy, instances, offset)?,
                 BaselineKind::Shared => self.shared_baseline_loss(policy, instances, offset)?,
+            };
+            let mut imitation_value = 0.0;
+            if self.config.imitation_weight > 0.0 {
+                // A seed stream of its own, so that the teacher's searches share nothing
+                // with the episodes' sampling.
+                let seed = derive_seed(self.batch_seed, IMITATION_TERM_STREAM);
+                let (term, _, _) = imitation_loss(self.config, &networks, instances, None, offset, seed)?;
+                let value: f32 = term.clone().detach().into_scalar();
+                imitation_value = value as f64 * scale;
+                loss = loss.add(term.mul_scalar(self.config.imitation_weight));
             }
+            (loss, r, rb, imitation_value)
         };
-        let loss = loss.mul_scalar(instances.len() as f64 / batch_len as f64);
+        let loss = loss.mul_scalar(scale);
         let value: f32 = loss.clone().detach().into_scalar();
         let grads = GradientsParams::from_grads(loss.backward(), policy);
-        Ok(StepResult { loss: value as f64, grads, rates: r, baseline_rates: rb })
+        Ok(StepResult { loss: value as f64, grads, rates: r, baseline_rates: rb, imitation_loss: imitation_value })
     }
 
     /// Decodes a batch in the configured environment: the core's MDP, or the MDP on the

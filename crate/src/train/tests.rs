@@ -102,6 +102,7 @@ fn data_parallel_workers_sum_their_shares_exactly() {
     let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
     let instances = training_batch(&config, 1, 0).unwrap();
     let shared = TrainConfig { baseline: BaselineKind::Shared, shared_views: 3, ..config.clone() };
+    let combined = TrainConfig { imitation_weight: 0.5, teacher_start: TeacherStart::PolicyPrefix, ..shared.clone() };
     // The labelled set's first batch, as its own instances.
     let (header, batches, _) = labelled(1);
     let labels = &batches[0];
@@ -111,6 +112,7 @@ fn data_parallel_workers_sum_their_shares_exactly() {
         (true, &config, Some(labels.as_slice())),
         (false, &config, None),
         (false, &shared, None),
+        (false, &combined, None),
     ] {
         let instances = if labelled.is_some() { labelled_instances.clone() } else { instances.clone() };
         let step = BatchStep {
@@ -123,12 +125,15 @@ fn data_parallel_workers_sum_their_shares_exactly() {
             training: &training,
             inference: &inference,
         };
-        let StepResult { loss, grads, rates, baseline_rates } = step.run(&state.policy, &instances).unwrap();
+        let StepResult { loss, grads, rates, baseline_rates, imitation_loss } =
+            step.run(&state.policy, &instances).unwrap();
 
         let (first, second) = instances.split_at(3);
         let a = step.share(&state.policy.valid().train(), first, 0, 6).unwrap();
         let b = step.share(&state.policy.valid().train(), second, 3, 6).unwrap();
         assert_eq!(loss, a.loss + b.loss, "imitation {imitation}");
+        assert_eq!(imitation_loss, a.imitation_loss + b.imitation_loss);
+        assert_eq!(imitation_loss > 0.0, config.imitation_weight > 0.0);
         assert_eq!(rates, [a.rates, b.rates].concat());
         assert_eq!(baseline_rates, [a.baseline_rates, b.baseline_rates].concat());
         let mut sum = GradSum { parts: vec![a.grads, b.grads], sum: GradientsParams::new() };
@@ -156,6 +161,84 @@ fn data_parallel_workers_sum_their_shares_exactly() {
         .unwrap_err()
         .to_string()
         .contains("workers must be at least 1"));
+}
+
+/// Under `imitation_weight` a REINFORCE step's loss is REINFORCE's plus the weight times
+/// the imitation term, and so is its gradient: the step is linear in the weight, with the
+/// same episodes and the same teacher whatever the weight. The term is refused with a
+/// labelled set and when it is negative.
+#[test]
+fn the_imitation_term_adds_its_weight_times_the_imitation_loss() {
+    let base = TrainConfig::from_toml(&CONFIG.replace(
+        "workers = 2",
+        "workers = 1
+teacher_start = \"policy-prefix\"",
+    ))
+    .unwrap();
+    let device = Device::flex();
+    let state = initial(&base, &device);
+    let policy_config = base.policy_config().unwrap();
+    let (training, inference) = (device.clone().autodiff(), device.clone().without_autodiff());
+    let instances = training_batch(&base, 1, 0).unwrap();
+    let step_with = |weight: f64| {
+        let config = TrainConfig { imitation_weight: weight, ..base.clone() };
+        let step = BatchStep {
+            config: &config,
+            policy_config: &policy_config,
+            baseline: &state.baseline,
+            imitation: false,
+            labelled: None,
+            batch_seed: 31,
+            training: &training,
+            inference: &inference,
+        };
+        let result = step.run(&state.policy, &instances).unwrap();
+        let grads = crate::model::gradients(&state.policy, &result.grads);
+        (result, grads)
+    };
+    let (none, g0) = step_with(0.0);
+    let (one, g1) = step_with(1.0);
+    let (three, g3) = step_with(3.0);
+    assert_eq!(none.imitation_loss, 0.0);
+    assert!(one.imitation_loss > 0.0);
+    assert_eq!(one.imitation_loss, three.imitation_loss);
+    assert_eq!((none.rates.clone(), none.baseline_rates.clone()), (one.rates.clone(), one.baseline_rates.clone()));
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-4 * (1.0 + a.abs().max(b.abs()));
+    assert!(close(one.loss - none.loss, one.imitation_loss), "{} {} {}", one.loss, none.loss, one.imitation_loss);
+    assert!(close(three.loss - none.loss, 3.0 * one.imitation_loss));
+    let (mut moved, mut largest) = (0.0f64, 0.0f64);
+    for ((a, b), c) in g0.iter().flatten().zip(g1.iter().flatten()).zip(g3.iter().flatten()) {
+        let (a, b, c) = (f64::from(*a), f64::from(*b), f64::from(*c));
+        largest = largest.max(a.abs()).max(c.abs());
+        moved = moved.max((b - a).abs());
+        assert!((c - a - 3.0 * (b - a)).abs() <= 1e-3 * (1.0 + c.abs()), "{a} {b} {c}");
+    }
+    assert!(moved > 1e-4 * largest, "the imitation term changed no gradient");
+
+    // A run records the term's mean in the REINFORCE epochs that have it, and only there.
+    let short = "workers = 1\nepochs = 2\nimitation_epochs = 1\ninstances_per_epoch = 6\nvalidation_instances = 6";
+    for weight in [0.0, 0.5] {
+        let text = CONFIG.replace("workers = 2", &format!("{short}\nimitation_weight = {weight}"));
+        let config = TrainConfig::from_toml(&text).unwrap();
+        let state = train(&config, initial(&config, &device), None, &device, &mut Recorder(Vec::new())).unwrap();
+        assert_eq!(state.history[0].mean_imitation_loss, None);
+        let term = state.history[1].mean_imitation_loss;
+        assert_eq!(term.is_some(), weight > 0.0);
+        assert!(term.is_none_or(|t| t > 0.0), "{term:?}");
+    }
+    let err = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "imitation_weight = -0.1")).unwrap_err();
+    assert!(err.to_string().contains("imitation_weight (-0.1) must be a number of at least 0"), "{err}");
+    let err = TrainConfig::from_toml(
+        &CONFIG
+            .replace("workers = 2", "imitation_weight = 0.1\nlabels = \"set.jsonl\"\nepochs = 2\nimitation_epochs = 1"),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("the labelled set teaches only the imitation epochs"), "{err}");
+    let err = TrainConfig::from_toml(
+        &CONFIG.replace("teacher_iterations = 10", "teacher_iterations = 0\nimitation_weight = 0.1"),
+    )
+    .unwrap_err();
+    assert!(err.to_string().contains("teacher_iterations must be at least 1"), "{err}");
 }
 
 /// The log-probability `policy` gives each episode (its trace's picks, in the order
