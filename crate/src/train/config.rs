@@ -53,8 +53,8 @@ pub struct TrainConfig {
     /// Beyond the paper: in the REINFORCE epochs, the imitation loss of each batch's
     /// instances (as the imitation epochs compute it, with their teacher settings:
     /// `teacher_start`, `teacher_iterations`, `teacher_order`, `teacher_scoring` or
-    /// `teacher_beam`) times this weight is added to REINFORCE's loss, so that the policy
-    /// keeps the teacher's moves while REINFORCE chooses among about equally good plans.
+    /// `teacher_beam`) times this weight is added to REINFORCE's loss, so that one step
+    /// follows both gradients.
     /// The imitation loss is a sum of log-probabilities over an episode's rounds and its
     /// gradient is tens of times REINFORCE's, so useful weights are small (at 0.02 the two
     /// gradients are about as large on the index's C2T-JA, docs/TRAINING.md).
