@@ -56,8 +56,8 @@ pub struct TrainConfig {
     /// `teacher_beam`) times this weight is added to REINFORCE's loss, so that one step
     /// follows both gradients.
     /// The imitation loss is a sum of log-probabilities over an episode's rounds and its
-    /// gradient is tens of times REINFORCE's, so useful weights are small (at 0.02 the two
-    /// gradients are about as large on the index's C2T-JA, docs/TRAINING.md).
+    /// gradient is tens of times REINFORCE's, so useful weights are small (at 0.02 the
+    /// term's gradient is about twice REINFORCE's on the index's C2T-JA, docs/TRAINING.md).
     /// Default 0: REINFORCE alone.
     pub imitation_weight: f64,
     /// A beam (`"2x2"`, say) makes the imitation teacher the baseline network's own beam

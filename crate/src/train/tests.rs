@@ -169,12 +169,8 @@ fn data_parallel_workers_sum_their_shares_exactly() {
 /// labelled set and when it is negative.
 #[test]
 fn the_imitation_term_adds_its_weight_times_the_imitation_loss() {
-    let base = TrainConfig::from_toml(&CONFIG.replace(
-        "workers = 2",
-        "workers = 1
-teacher_start = \"policy-prefix\"",
-    ))
-    .unwrap();
+    let base = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "workers = 1\nteacher_start = \"policy-prefix\""))
+        .unwrap();
     let device = Device::flex();
     let state = initial(&base, &device);
     let policy_config = base.policy_config().unwrap();
