@@ -40,6 +40,15 @@ pub struct TrainConfig {
     pub imitation_epochs: usize,
     /// Search iterations per teacher plan in the imitation epochs. Default 200.
     pub teacher_iterations: usize,
+    /// Beyond the paper: search teacher plans per instance, each its own search (its own
+    /// seed) from the same start and, under `policy-prefix`, after the same kept rounds.
+    /// With more than one, an instance's imitation loss is minus the log of the summed
+    /// probabilities of its best plans (those that complete the most tasks), so that the
+    /// network learns to pick any of several equally good plans instead of one of them,
+    /// and most of the gradient goes to the plan it already finds likeliest. Only with the
+    /// search as the teacher (not with labels or `teacher_beam`). Default 1: one plan, and
+    /// the loss is its negative log-probability.
+    pub teacher_plans: usize,
     /// Where the teacher's search starts in the imitation epochs: `greedy`, the greedy
     /// heuristic's plan (the default), or `policy`, the policy's own greedy plan, so that
     /// the teacher corrects the policy's plans rather than showing it someone else's (an
@@ -189,6 +198,7 @@ impl Default for TrainConfig {
             }],
             imitation_epochs: 0,
             teacher_iterations: 200,
+            teacher_plans: 1,
             teacher_start: TeacherStart::default(),
             imitation_weight: 0.0,
             teacher_beam: None,
@@ -278,6 +288,16 @@ impl TrainConfig {
                  imitation term needs the search or the beam as its teacher (remove labels)"
                     .into(),
             ));
+        }
+        if config.teacher_plans == 0 {
+            return Err(TrainError::Config("teacher_plans must be at least 1".into()));
+        }
+        if config.teacher_plans > 1 && !searching_teacher {
+            return Err(TrainError::Config(format!(
+                "teacher_plans ({}) is for the search teacher; the labelled set and teacher_beam give one plan per \
+                 instance (set teacher_plans = 1 or remove labels and teacher_beam)",
+                config.teacher_plans
+            )));
         }
         if imitating && searching_teacher && config.teacher_iterations == 0 {
             return Err(TrainError::Config("teacher_iterations must be at least 1 for imitation".into()));

@@ -61,7 +61,6 @@ pub(super) fn imitation_loss(
         return beam_imitation_loss(config, networks, instances, beam);
     }
     let options = EnvOptions::default();
-    let refs: Vec<&Instance> = instances.iter().collect();
     let Teachers { plans: teachers, kept_rounds, start_rates } = match labels {
         Some(labels) => Teachers {
             plans: instances.iter().zip(labels).map(|(instance, label)| label.plan(instance)).collect(),
@@ -70,17 +69,52 @@ pub(super) fn imitation_loss(
         },
         None => search_teachers(config, networks, instances, offset, batch_seed)?,
     };
-    let mut traces = Vec::with_capacity(instances.len());
-    for (instance, plan) in instances.iter().zip(&teachers) {
+    // The plans are instance-major: instance i's k-th plan is at i * per_instance + k.
+    let per_instance = teachers.len() / instances.len().max(1);
+    let refs: Vec<&Instance> = instances.iter().flat_map(|i| std::iter::repeat_n(i, per_instance)).collect();
+    let mut traces = Vec::with_capacity(teachers.len());
+    for (instance, plan) in refs.iter().zip(&teachers) {
         traces.push(crate::mdp::replay(instance, plan, options).map_err(DecodeError::from)?.trace());
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
     let teaching = Teaching { unscored: &kept_rounds, order: config.teacher_order, scoring: config.teacher_scoring };
     let log_probs = Decoding::new(policy, policy_config, training).score_teachers(&refs, &traces, teaching)?;
-    Ok((log_probs.neg().mean(), completion_rates(instances, teacher_rewards.into_iter()), start_rates))
+    if per_instance == 1 {
+        return Ok((log_probs.neg().mean(), completion_rates(instances, teacher_rewards.into_iter()), start_rates));
+    }
+    let (loss, best) = best_plans_loss(log_probs, &teacher_rewards, per_instance, training);
+    Ok((loss, completion_rates(instances, best.into_iter()), start_rates))
 }
 
-/// A batch's teacher plans, one per instance.
+/// The loss of several teacher plans per instance (`rewards` and `log_probs` instance-major,
+/// `per_instance` each): per instance, minus the log of the summed probabilities of the
+/// plans whose reward is its best, averaged over the instances; also returns each
+/// instance's best reward. The log of the sum is taken from its largest term, so that
+/// plans hundreds of nats apart neither overflow nor vanish.
+pub(super) fn best_plans_loss(
+    log_probs: Tensor<1>,
+    rewards: &[f64],
+    per_instance: usize,
+    device: &Device,
+) -> (Tensor<1>, Vec<f64>) {
+    let n = rewards.len() / per_instance;
+    let best: Vec<f64> =
+        rewards.chunks(per_instance).map(|r| r.iter().copied().fold(f64::NEG_INFINITY, f64::max)).collect();
+    // A plan below its instance's best is left out of the sum by a large negative offset.
+    let offsets: Vec<f32> = rewards
+        .chunks(per_instance)
+        .zip(&best)
+        .flat_map(|(r, &b)| r.iter().map(move |&x| if x >= b { 0.0 } else { -1e9 }))
+        .collect();
+    let offsets = Tensor::<2>::from_data(TensorData::new(offsets, [n, per_instance]), device);
+    let scores = log_probs.reshape([n, per_instance]).add(offsets);
+    let top = scores.clone().detach().max_dim(1);
+    let log_sum = scores.sub(top.clone()).exp().sum_dim(1).log().add(top);
+    (log_sum.reshape([n]).neg().mean(), best)
+}
+
+/// A batch's teacher plans: `teacher_plans` per instance, instance-major (one per instance
+/// from a labelled set).
 struct Teachers {
     plans: Vec<Plan>,
     /// The rounds of each plan's start that it keeps as they are, only replayed.
@@ -129,6 +163,13 @@ fn search_teachers(
         };
         teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
         kept_rounds.push(kept);
+        // Further plans have seed streams of their own (stream 1 draws the kept rounds), so
+        // that the first plan is the one-plan teacher's.
+        for k in 1..config.teacher_plans {
+            let search = SearchOptions { seed: derive_seed(seed, 1 + k as u64), ..search };
+            teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
+            kept_rounds.push(kept);
+        }
     }
     let start_rates = completion_rates(instances, starts.iter().map(|s| s.reward));
     Ok(Teachers { plans: teachers, kept_rounds, start_rates })

@@ -566,6 +566,60 @@ fn a_teacher_started_from_the_policy_never_trails_the_policy() {
     assert!(bad.contains("unknown variant `oracle`"), "{bad}");
 }
 
+/// Several teacher plans per instance: the loss is minus the log of the summed probabilities
+/// of each instance's best plans, averaged over the instances, finite for plans a thousand
+/// nats apart, with no gradient to a plan below its instance's best.
+#[test]
+fn several_teacher_plans_are_scored_as_the_set_of_the_best() {
+    let device = Device::flex().autodiff();
+    let values = vec![-1.0f32, -2.0, -3.0, -50.0, -1000.0, -1001.0];
+    let log_probs = Tensor::<1>::from_data(TensorData::new(values, [6]), &device).require_grad();
+    let rewards = [5.0, 5.0, 4.0, 3.0, 2.0, 2.0];
+    let (loss, best) = best_plans_loss(log_probs.clone(), &rewards, 2, &device);
+    assert_eq!(best, vec![5.0, 4.0, 2.0]);
+    let tie = 1.0 - (1.0 + (-1.0f64).exp()).ln();
+    let expected = (tie + 3.0 + (999.0 + tie)) / 3.0;
+    let got = f64::from(loss.clone().into_scalar::<f32>());
+    assert!((got - expected).abs() < 1e-3, "loss {got}, expected {expected}");
+    let grads = loss.backward();
+    let grad: Vec<f32> = log_probs.grad(&grads).unwrap().into_data().iter::<f32>().collect();
+    let share = 1.0 / (1.0 + (-1.0f64).exp());
+    let expected = [-share / 3.0, -(1.0 - share) / 3.0, -1.0 / 3.0, 0.0, -share / 3.0, -(1.0 - share) / 3.0];
+    for (g, e) in grad.iter().zip(expected) {
+        assert!((f64::from(*g) - e).abs() < 1e-5, "gradient {grad:?}, expected {expected:?}");
+    }
+}
+
+/// With `teacher_plans = 3` each instance's teacher is the best of three searches, the first
+/// of which is the one-plan teacher's search, so its completion rate never trails the one
+/// plan's, from the same starts; `teacher_plans` is refused at 0 and beside a labelled set.
+#[test]
+fn the_best_of_several_teacher_plans_never_trails_one() {
+    let one = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"policy-prefix\"")).unwrap();
+    let three = TrainConfig { teacher_plans: 3, ..one.clone() };
+    let device = Device::flex();
+    let state = initial(&one, &device);
+    let policy_config = one.policy_config().unwrap();
+    let instances = training_batch(&one, 1, 0).unwrap();
+    let policy = state.policy.valid().train();
+    let (loss_one, teacher_one, start_one) =
+        imitation(&one, &policy, &state.baseline, &policy_config, &instances, &device).unwrap();
+    let (loss_three, teacher_three, start_three) =
+        imitation(&three, &policy, &state.baseline, &policy_config, &instances, &device).unwrap();
+    assert_eq!(start_one, start_three);
+    assert!(teacher_three.iter().zip(&teacher_one).all(|(t, o)| t >= o), "{teacher_three:?} against {teacher_one:?}");
+    for loss in [loss_one, loss_three] {
+        let loss: f32 = loss.into_scalar();
+        assert!(loss.is_finite() && loss > 0.0, "loss {loss}");
+    }
+    let zero = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_plans = 0")).unwrap_err().to_string();
+    assert!(zero.contains("teacher_plans must be at least 1"), "{zero}");
+    let labelled =
+        CONFIG.replace("workers = 2", "teacher_plans = 2\nlabels = \"set.jsonl\"\nepochs = 2\nimitation_epochs = 1");
+    let labelled = TrainConfig::from_toml(&labelled).unwrap_err().to_string();
+    assert!(labelled.contains("teacher_plans (2) is for the search teacher"), "{labelled}");
+}
+
 /// With `teacher_beam` the teacher is the baseline's beam search: its plans are those of
 /// `beam_search`, never below the baseline's greedy plans, and the loss is positive when
 /// it improved on one of them and zero otherwise; a
