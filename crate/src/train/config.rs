@@ -49,6 +49,10 @@ pub struct TrainConfig {
     /// search as the teacher (not with labels or `teacher_beam`). Default 1: one plan, and
     /// the loss is its negative log-probability.
     pub teacher_plans: usize,
+    /// With `teacher_plans` above 1: how many tasks fewer than its instance's best plan a
+    /// plan may complete and still count among the best in the loss. Default 0: only the
+    /// plans that tie the best.
+    pub teacher_plan_slack: f64,
     /// Where the teacher's search starts in the imitation epochs: `greedy`, the greedy
     /// heuristic's plan (the default), or `policy`, the policy's own greedy plan, so that
     /// the teacher corrects the policy's plans rather than showing it someone else's (an
@@ -199,6 +203,7 @@ impl Default for TrainConfig {
             imitation_epochs: 0,
             teacher_iterations: 200,
             teacher_plans: 1,
+            teacher_plan_slack: 0.0,
             teacher_start: TeacherStart::default(),
             imitation_weight: 0.0,
             teacher_beam: None,
@@ -297,6 +302,12 @@ impl TrainConfig {
                 "teacher_plans ({}) is for the search teacher; the labelled set and teacher_beam give one plan per \
                  instance (set teacher_plans = 1 or remove labels and teacher_beam)",
                 config.teacher_plans
+            )));
+        }
+        if !(config.teacher_plan_slack.is_finite() && config.teacher_plan_slack >= 0.0) {
+            return Err(TrainError::Config(format!(
+                "teacher_plan_slack ({}) must be a number of tasks of at least 0",
+                config.teacher_plan_slack
             )));
         }
         if imitating && searching_teacher && config.teacher_iterations == 0 {

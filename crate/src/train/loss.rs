@@ -82,29 +82,31 @@ pub(super) fn imitation_loss(
     if per_instance == 1 {
         return Ok((log_probs.neg().mean(), completion_rates(instances, teacher_rewards.into_iter()), start_rates));
     }
-    let (loss, best) = best_plans_loss(log_probs, &teacher_rewards, per_instance, training);
+    let (loss, best) = best_plans_loss(log_probs, &teacher_rewards, per_instance, config.teacher_plan_slack, training);
     Ok((loss, completion_rates(instances, best.into_iter()), start_rates))
 }
 
 /// The loss of several teacher plans per instance (`rewards` and `log_probs` instance-major,
 /// `per_instance` each): per instance, minus the log of the summed probabilities of the
-/// plans whose reward is its best, averaged over the instances; also returns each
-/// instance's best reward. The log of the sum is taken from its largest term, so that
+/// plans whose reward is at least its best less `slack`, averaged over the instances; also
+/// returns each instance's best reward. The log of the sum is taken from its largest term, so that
 /// plans hundreds of nats apart neither overflow nor vanish.
 pub(super) fn best_plans_loss(
     log_probs: Tensor<1>,
     rewards: &[f64],
     per_instance: usize,
+    slack: f64,
     device: &Device,
 ) -> (Tensor<1>, Vec<f64>) {
     let n = rewards.len() / per_instance;
     let best: Vec<f64> =
         rewards.chunks(per_instance).map(|r| r.iter().copied().fold(f64::NEG_INFINITY, f64::max)).collect();
-    // A plan below its instance's best is left out of the sum by a large negative offset.
+    // A plan further below its instance's best is left out of the sum by a large negative
+    // offset.
     let offsets: Vec<f32> = rewards
         .chunks(per_instance)
         .zip(&best)
-        .flat_map(|(r, &b)| r.iter().map(move |&x| if x >= b { 0.0 } else { -1e9 }))
+        .flat_map(|(r, &b)| r.iter().map(move |&x| if x >= b - slack { 0.0 } else { -1e9 }))
         .collect();
     let offsets = Tensor::<2>::from_data(TensorData::new(offsets, [n, per_instance]), device);
     let scores = log_probs.reshape([n, per_instance]).add(offsets);

@@ -568,14 +568,15 @@ fn a_teacher_started_from_the_policy_never_trails_the_policy() {
 
 /// Several teacher plans per instance: the loss is minus the log of the summed probabilities
 /// of each instance's best plans, averaged over the instances, finite for plans a thousand
-/// nats apart, with no gradient to a plan below its instance's best.
+/// nats apart, with no gradient to a plan below its instance's best (or below it by more
+/// than the slack).
 #[test]
 fn several_teacher_plans_are_scored_as_the_set_of_the_best() {
     let device = Device::flex().autodiff();
     let values = vec![-1.0f32, -2.0, -3.0, -50.0, -1000.0, -1001.0];
     let log_probs = Tensor::<1>::from_data(TensorData::new(values, [6]), &device).require_grad();
     let rewards = [5.0, 5.0, 4.0, 3.0, 2.0, 2.0];
-    let (loss, best) = best_plans_loss(log_probs.clone(), &rewards, 2, &device);
+    let (loss, best) = best_plans_loss(log_probs.clone(), &rewards, 2, 0.0, &device);
     assert_eq!(best, vec![5.0, 4.0, 2.0]);
     let tie = 1.0 - (1.0 + (-1.0f64).exp()).ln();
     let expected = (tie + 3.0 + (999.0 + tie)) / 3.0;
@@ -588,6 +589,12 @@ fn several_teacher_plans_are_scored_as_the_set_of_the_best() {
     for (g, e) in grad.iter().zip(expected) {
         assert!((f64::from(*g) - e).abs() < 1e-5, "gradient {grad:?}, expected {expected:?}");
     }
+    // With a slack of one task the second instance's plans are both in its set.
+    let (loss, _) = best_plans_loss(log_probs, &rewards, 2, 1.0, &device);
+    let both = 3.0 - (1.0 + (-47.0f64).exp()).ln();
+    let expected = (tie + both + (999.0 + tie)) / 3.0;
+    let got = f64::from(loss.into_scalar::<f32>());
+    assert!((got - expected).abs() < 1e-3, "loss {got}, expected {expected}");
 }
 
 /// With `teacher_plans = 3` each instance's teacher is the best of three searches, the first
@@ -614,6 +621,9 @@ fn the_best_of_several_teacher_plans_never_trails_one() {
     }
     let zero = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_plans = 0")).unwrap_err().to_string();
     assert!(zero.contains("teacher_plans must be at least 1"), "{zero}");
+    let slack =
+        TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_plan_slack = -1")).unwrap_err().to_string();
+    assert!(slack.contains("teacher_plan_slack (-1) must be"), "{slack}");
     let labelled =
         CONFIG.replace("workers = 2", "teacher_plans = 2\nlabels = \"set.jsonl\"\nepochs = 2\nimitation_epochs = 1");
     let labelled = TrainConfig::from_toml(&labelled).unwrap_err().to_string();
