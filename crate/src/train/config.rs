@@ -43,11 +43,12 @@ pub struct TrainConfig {
     /// Beyond the paper: search teacher plans per instance, each its own search (its own
     /// seed) from the same start and, under `policy-prefix`, after the same kept rounds.
     /// With more than one, an instance's imitation loss is minus the log of the summed
-    /// probabilities of its best plans (those that complete the most tasks), so that the
-    /// network learns to pick any of several equally good plans instead of one of them,
-    /// and most of the gradient goes to the plan it already finds likeliest. Only with the
-    /// search as the teacher (not with labels or `teacher_beam`). Default 1: one plan, and
-    /// the loss is its negative log-probability.
+    /// probabilities of its best plans (those that complete the most tasks, or at most
+    /// `teacher_plan_slack` fewer), so that the network learns to pick any of several
+    /// equally good plans instead of one of them, and most of the gradient goes to the
+    /// plan it already finds likeliest. Only with the search as the teacher (not with
+    /// labels or `teacher_beam`). Default 1: one plan, and the loss is its negative
+    /// log-probability.
     pub teacher_plans: usize,
     /// With `teacher_plans` above 1: how many tasks fewer than its instance's best plan a
     /// plan may complete and still count among the best in the loss. Default 0: only the

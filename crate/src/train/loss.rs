@@ -89,8 +89,8 @@ pub(super) fn imitation_loss(
 /// The loss of several teacher plans per instance (`rewards` and `log_probs` instance-major,
 /// `per_instance` each): per instance, minus the log of the summed probabilities of the
 /// plans whose reward is at least its best less `slack`, averaged over the instances; also
-/// returns each instance's best reward. The log of the sum is taken from its largest term, so that
-/// plans hundreds of nats apart neither overflow nor vanish.
+/// returns each instance's best reward. The log of the sum is taken from its largest term,
+/// so that plans hundreds of nats apart neither overflow nor vanish.
 pub(super) fn best_plans_loss(
     log_probs: Tensor<1>,
     rewards: &[f64],
