@@ -157,18 +157,17 @@ fn search_teachers(
     let mut kept_rounds = Vec::with_capacity(instances.len());
     for (i, (instance, start)) in instances.iter().zip(&starts).enumerate() {
         let seed = derive_seed(batch_seed, (offset + i) as u64);
-        let search = SearchOptions { iterations: config.teacher_iterations, seed, ..Default::default() };
         // Its own stream, so that the plain teacher's searches stay seeded as before.
         let kept = match config.teacher_start {
             TeacherStart::PolicyPrefix => Rng::seed_from(derive_seed(seed, 1)).below(start.trace.rounds.len().max(1)),
             TeacherStart::Greedy | TeacherStart::Policy => 0,
         };
-        teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
-        kept_rounds.push(kept);
-        // Further plans have seed streams of their own (stream 1 draws the kept rounds), so
-        // that the first plan is the one-plan teacher's.
-        for k in 1..config.teacher_plans {
-            let search = SearchOptions { seed: derive_seed(seed, 1 + k as u64), ..search };
+        // The first plan's search has the instance's seed, so that it is the one-plan
+        // teacher's; further plans have seed streams of their own (stream 1 draws the kept
+        // rounds).
+        for k in 0..config.teacher_plans {
+            let seed = if k == 0 { seed } else { derive_seed(seed, 1 + k as u64) };
+            let search = SearchOptions { iterations: config.teacher_iterations, seed, ..Default::default() };
             teachers.push(improve_after(instance, &start.plan, kept, &search, &mut |_| true));
             kept_rounds.push(kept);
         }

@@ -599,7 +599,8 @@ fn several_teacher_plans_are_scored_as_the_set_of_the_best() {
 
 /// With `teacher_plans = 3` each instance's teacher is the best of three searches, the first
 /// of which is the one-plan teacher's search, so its completion rate never trails the one
-/// plan's, from the same starts; `teacher_plans` is refused at 0 and beside a labelled set.
+/// plan's, from the same starts; `teacher_plans` is refused at 0 and beside a labelled set,
+/// and `teacher_plan_slack` below 0.
 #[test]
 fn the_best_of_several_teacher_plans_never_trails_one() {
     let one = TrainConfig::from_toml(&CONFIG.replace("workers = 2", "teacher_start = \"policy-prefix\"")).unwrap();
