@@ -133,7 +133,6 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
     if let (Some(network), Some(to)) = (args.export, &args.to) {
         return export(&checkpoint, network, to);
     }
-    std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
     let device = open_device(device)?;
     // A new run reads its labelled set once, to record how many instances it walks.
     let mut started_set = None;
@@ -184,7 +183,6 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
         if let Some(variant) = args.variant {
             config.variant = variant;
         }
-        write_atomic(&args.out.join("config.toml"), config.to_toml())?;
         let start = match &args.init {
             Some(path) => Some(std::fs::read(path).with_context(|| path.display().to_string())?),
             None => None,
@@ -194,6 +192,10 @@ pub fn run(args: TrainArgs, device: DeviceChoice) -> Result<()> {
             Some(path) => state.with_context(|| path.display().to_string())?,
             None => state?,
         };
+        // The folder is made only now, so that a refused config or starting model leaves
+        // nothing behind.
+        std::fs::create_dir_all(&args.out).with_context(|| args.out.display().to_string())?;
+        write_atomic(&args.out.join("config.toml"), config.to_toml())?;
         (config, state)
     };
     let labels = match &config.labels {

@@ -258,6 +258,29 @@ fn a_finished_run_is_not_overwritten_and_configs_are_checked() {
         .unwrap();
     assert!(String::from_utf8_lossy(&bad_model.stderr).contains("not a c2t model file"));
 
+    // A refused config or starting model says why and leaves no run folder behind.
+    let refused = dir.join("refused.toml");
+    std::fs::write(&refused, CONFIG.replace("epochs = 4", "epochs = 0")).unwrap();
+    let never = dir.join("never");
+    let output = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", never.to_str().unwrap(), "--config", refused.to_str().unwrap()])
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    assert!(String::from_utf8_lossy(&output.stderr).contains("epochs must be at least 1"));
+    let output = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", never.to_str().unwrap(), "--config", config.to_str().unwrap(), "--init"])
+        .arg(&garbage)
+        .output()
+        .unwrap();
+    assert!(!output.status.success());
+    assert!(
+        String::from_utf8_lossy(&output.stderr).contains("garbage.c2t"),
+        "{}",
+        String::from_utf8_lossy(&output.stderr)
+    );
+    assert!(!never.exists(), "a refused run made {}", never.display());
+
     let bad = TrainConfig::from_toml("epochs = 0").unwrap_err().to_string();
     assert!(bad.contains("epochs must be at least 1"), "{bad}");
     let bad = TrainConfig::from_toml("[model]\nwidth = 3").unwrap_err().to_string();
