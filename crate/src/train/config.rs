@@ -124,6 +124,15 @@ pub struct TrainConfig {
     /// results depend on the number of workers, so it is part of the config. Default 1:
     /// the paper's single-device step.
     pub workers: usize,
+    /// Instances a worker decodes and back-propagates at once. A worker's share of a batch
+    /// larger than this is taken in consecutive chunks of at most `micro_batch` instances,
+    /// each back-propagated before the next and their gradients summed before the one
+    /// optimizer step (gradient accumulation), so a large batch needs the memory and the
+    /// per-instance time of a small one. Each chunk is computed as a worker's share at its
+    /// offset would be (its own BatchNorm statistics, its own sampling seed), so one worker
+    /// with `micro_batch = m` gives the gradients of `batch_size / m` workers. Default 0:
+    /// each share at once.
+    pub micro_batch: usize,
     /// Batches of the data mix on which each epoch's policy has its BatchNorm statistics
     /// recomputed as plain means before it is validated, and so before it may become the
     /// baseline and the model (see [`crate::model::calibrate`]). Default 0: burn's running
@@ -216,6 +225,7 @@ impl Default for TrainConfig {
             baseline: BaselineKind::default(),
             shared_views: 8,
             workers: 1,
+            micro_batch: 0,
             calibration_batches: 0,
             average_decay: 0.0,
             environment: EnvironmentKind::default(),

@@ -77,16 +77,18 @@ impl BatchStep<'_> {
         let shares: Vec<(usize, &[Instance])> =
             instances.chunks(share).enumerate().map(|(i, c)| (i * share, c)).collect();
         if shares.len() == 1 {
-            return self.share(policy, instances, 0, instances.len());
+            return self.accumulate(policy, instances, 0, instances.len());
         }
         let copies: Vec<PolicyNetwork> = shares[1..].iter().map(|_| policy.valid().train()).collect();
         let results: Vec<Result<StepResult, TrainError>> = std::thread::scope(|scope| {
             let handles: Vec<_> = shares[1..]
                 .iter()
                 .zip(&copies)
-                .map(|(&(offset, part), copy)| scope.spawn(move || self.share(copy, part, offset, instances.len())))
+                .map(|(&(offset, part), copy)| {
+                    scope.spawn(move || self.accumulate(copy, part, offset, instances.len()))
+                })
                 .collect();
-            let mut results = vec![self.share(policy, shares[0].1, 0, instances.len())];
+            let mut results = vec![self.accumulate(policy, shares[0].1, 0, instances.len())];
             for handle in handles {
                 results.push(
                     handle.join().unwrap_or_else(|_| Err(TrainError::Worker("a data-parallel worker panicked".into()))),
@@ -94,20 +96,35 @@ impl BatchStep<'_> {
             }
             results
         });
-        let (mut loss, mut imitation_loss) = (0.0, 0.0);
-        let (mut rates, mut baseline_rates) = (Vec::new(), Vec::new());
-        let mut parts = Vec::with_capacity(results.len());
-        for result in results {
-            let part = result?;
-            loss += part.loss;
-            imitation_loss += part.imitation_loss;
-            rates.extend(part.rates);
-            baseline_rates.extend(part.baseline_rates);
-            parts.push(part.grads);
+        Ok(combine(policy, results.into_iter().collect::<Result<_, _>>()?))
+    }
+
+    /// One worker's share, `instances` from index `offset` of the batch on, taken in
+    /// consecutive chunks of at most `micro_batch` instances (all at once when it is 0),
+    /// each decoded, scored and back-propagated before the next, their gradients summed in
+    /// order (gradient accumulation). A chunk is computed as a worker's share of the same
+    /// offset would be, so `micro_batch = m` on one worker gives the gradients of
+    /// `batch_size / m` workers.
+    pub(super) fn accumulate(
+        &self,
+        policy: &PolicyNetwork,
+        instances: &[Instance],
+        offset: usize,
+        batch_len: usize,
+    ) -> Result<StepResult, TrainError> {
+        let chunk = match self.config.micro_batch {
+            0 => instances.len().max(1),
+            m => m,
+        };
+        if instances.len() <= chunk {
+            return self.share(policy, instances, offset, batch_len);
         }
-        let mut sum = GradSum { parts, sum: GradientsParams::new() };
-        policy.visit(&mut sum);
-        Ok(StepResult { loss, grads: sum.sum, rates, baseline_rates, imitation_loss })
+        let results = instances
+            .chunks(chunk)
+            .enumerate()
+            .map(|(i, part)| self.share(policy, part, offset + i * chunk, batch_len))
+            .collect::<Result<Vec<_>, _>>()?;
+        Ok(combine(policy, results))
     }
 
     /// One worker's share: `instances` are the batch's from index `offset` on, and the
@@ -215,7 +232,25 @@ impl BatchStep<'_> {
     }
 }
 
-/// Sums the workers' gradients parameter by parameter, in worker order.
+/// The step of parts of one batch, in batch order: losses summed, rates concatenated,
+/// gradients summed parameter by parameter.
+fn combine(policy: &PolicyNetwork, results: Vec<StepResult>) -> StepResult {
+    let (mut loss, mut imitation_loss) = (0.0, 0.0);
+    let (mut rates, mut baseline_rates) = (Vec::new(), Vec::new());
+    let mut parts = Vec::with_capacity(results.len());
+    for part in results {
+        loss += part.loss;
+        imitation_loss += part.imitation_loss;
+        rates.extend(part.rates);
+        baseline_rates.extend(part.baseline_rates);
+        parts.push(part.grads);
+    }
+    let mut sum = GradSum { parts, sum: GradientsParams::new() };
+    policy.visit(&mut sum);
+    StepResult { loss, grads: sum.sum, rates, baseline_rates, imitation_loss }
+}
+
+/// Sums the parts' gradients parameter by parameter, in batch order.
 pub(super) struct GradSum {
     pub(super) parts: Vec<GradientsParams>,
     pub(super) sum: GradientsParams,

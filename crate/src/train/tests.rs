@@ -92,7 +92,8 @@ const LEARNING_MARGIN: f64 = 5.0;
 
 /// Two workers on their threads give exactly the loss, rates and gradients of the two
 /// shares computed one after the other on this thread and summed in order, for both
-/// phases; and a gradient reaches every parameter that a one-worker step reaches.
+/// phases, and so does one worker accumulating the two shares' gradients
+/// (`micro_batch`); and a gradient reaches every parameter that a one-worker step reaches.
 #[test]
 fn data_parallel_workers_sum_their_shares_exactly() {
     let config = TrainConfig::from_toml(CONFIG).unwrap();
@@ -141,6 +142,16 @@ fn data_parallel_workers_sum_their_shares_exactly() {
         let expected = crate::model::gradients(&state.policy, &sum.sum);
         let got = crate::model::gradients(&state.policy, &grads);
         assert_eq!(got, expected, "imitation {imitation}");
+
+        // Gradient accumulation: one worker taking the batch in chunks of 3 computes what
+        // the two workers computed, to the bit.
+        let micro = TrainConfig { workers: 1, micro_batch: 3, ..(*config).clone() };
+        let accumulated = BatchStep { config: &micro, ..step }.run(&state.policy.valid().train(), &instances).unwrap();
+        assert_eq!(accumulated.loss, loss, "imitation {imitation}");
+        assert_eq!(accumulated.imitation_loss, imitation_loss);
+        assert_eq!(accumulated.rates, rates);
+        assert_eq!(accumulated.baseline_rates, baseline_rates);
+        assert_eq!(crate::model::gradients(&state.policy, &accumulated.grads), got, "imitation {imitation}");
 
         let single = TrainConfig { workers: 1, ..(*config).clone() };
         let one = BatchStep { config: &single, ..step };
