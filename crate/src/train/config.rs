@@ -116,6 +116,12 @@ pub struct TrainConfig {
     pub baseline: BaselineKind,
     /// Episodes per instance under the shared baseline, one per symmetry (2 to 8). Default 8.
     pub shared_views: usize,
+    /// The temperature REINFORCE samples its episodes at (beyond the paper): pairs drawn
+    /// from the softmax of the logits over it, and scored with that distribution's
+    /// log-probabilities, so the step follows the gradient of the expected completion of
+    /// the tempered policy. Greedy decoding is the same at every temperature; below 1 the
+    /// episodes keep closer to the greedy plan. Default 1, the paper's.
+    pub sampling_temperature: f64,
     /// Data-parallel workers. Each takes an equal share of every batch on a thread of its
     /// own, with its own copy of the policy; their gradients are summed in worker order
     /// (the all-reduce of distributed data-parallel training) before one optimizer step.
@@ -224,6 +230,7 @@ impl Default for TrainConfig {
             teacher_scoring: TeacherScoring::default(),
             baseline: BaselineKind::default(),
             shared_views: 8,
+            sampling_temperature: 1.0,
             workers: 1,
             micro_batch: 0,
             calibration_batches: 0,
@@ -267,6 +274,12 @@ impl TrainConfig {
             return Err(TrainError::Config(format!(
                 "shared_views ({}) must be between 2 and 8, the symmetries of the square",
                 config.shared_views
+            )));
+        }
+        if config.sampling_temperature_checked().is_none() {
+            return Err(TrainError::Config(format!(
+                "sampling_temperature ({}) must be finite and positive",
+                config.sampling_temperature
             )));
         }
         if config.workers > config.batch_size {
@@ -384,6 +397,11 @@ impl TrainConfig {
             )));
         }
         Ok(())
+    }
+
+    /// The sampling temperature of REINFORCE's episodes, if it is finite and positive.
+    pub(super) fn sampling_temperature_checked(&self) -> Option<crate::temperature::Temperature> {
+        crate::temperature::Temperature::new(self.sampling_temperature as f32)
     }
 
     /// Writes the configuration as TOML.

@@ -164,6 +164,11 @@ fn data_parallel_workers_sum_their_shares_exactly() {
         .unwrap_err()
         .to_string()
         .contains("must not exceed batch_size"));
+    for bad in ["0.0", "-0.5", "nan", "inf"] {
+        let refused = TrainConfig::from_toml(&CONFIG.replace("workers = 2", &format!("sampling_temperature = {bad}")));
+        assert!(refused.unwrap_err().to_string().contains("sampling_temperature"), "{bad}");
+    }
+    assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "sampling_temperature = 0.5")).is_ok());
     assert!(TrainConfig::from_toml(&CONFIG.replace("workers = 2", "shared_views = 9"))
         .unwrap_err()
         .to_string()

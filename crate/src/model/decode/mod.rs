@@ -72,8 +72,9 @@ pub enum Selection {
     /// the core's portable generator seeded with `seed`: the same draws on every backend
     /// and platform, for a run repeated with the same seed, and no device-wide generator
     /// shared between threads (data-parallel training samples on several threads at once).
-    /// A scored decoding's log-probabilities are those of the network's own distribution
-    /// whatever the temperature, so training samples at temperature 1.
+    /// A scored decoding's log-probabilities are those of the distribution the pairs are
+    /// drawn from, the softmax of the logits over the temperature: at temperature 1 the
+    /// network's own, as the paper's training samples.
     Sample { seed: u64, temperature: Temperature },
 }
 
@@ -496,7 +497,13 @@ fn allocate(
         let masked = flat_logits.clone().mask_fill(open_flat.clone().bool_not(), MASKED);
         // Unscored, a pick's log-probability is left at zero: its pair is the arg-max of the
         // masked logits (with noise when sampling) either way.
-        let log_p = if scored { log_softmax(masked.clone(), 1) } else { Tensor::zeros([batch, 1], &device) };
+        let log_p = match (scored, selection) {
+            (false, _) => Tensor::zeros([batch, 1], &device),
+            (true, Selection::Sample { temperature, .. }) if temperature != Temperature::ONE => {
+                log_softmax(masked.clone().div_scalar(temperature.get()), 1)
+            }
+            (true, _) => log_softmax(masked.clone(), 1),
+        };
         if inspect {
             first_probabilities.push(softmax(masked.clone().detach(), 1).slice([0..1]).reshape([uavs * nodes]));
         }
@@ -757,6 +764,31 @@ mod tests {
                 let tasks: usize = host.iter().map(|p| p.routes.iter().map(Vec::len).sum::<usize>()).sum();
                 assert!(!stuck || tasks > 0, "{selection:?}: under return_when_stuck the plans do some tasks");
             }
+        }
+    }
+
+    /// A scored pick sampled at temperature `t` reports the log-probability the softmax of
+    /// the logits over `t` gives it (the distribution it was drawn from), and a greedy one
+    /// the network's own.
+    #[test]
+    fn scored_picks_report_the_log_probability_of_their_temperature() {
+        let device = Device::flex();
+        let values = [0.0f32, 1.0, 2.5];
+        let logits = Tensor::<3>::from_data(TensorData::new(values.to_vec(), [1, 1, 3]), &device);
+        let feasible = Tensor::<3, Bool>::from_data(TensorData::new(vec![true; 3], [1, 1, 3]), &device);
+        for (t, seed) in [(None, 0), (Some(1.0), 1), (Some(0.5), 2), (Some(0.2), 3), (Some(3.0), 4)] {
+            let selection = match t {
+                None => Selection::Greedy,
+                Some(t) => Selection::Sample { seed, temperature: Temperature::new(t).unwrap() },
+            };
+            let choice = Choice { selection, forced: None, scored: true, return_when_stuck: false };
+            let picked = allocate(logits.clone(), feasible.clone(), choice, &mut None, false);
+            let pick = picked.choices.into_data().convert::<i64>().try_to_vec::<i64>().unwrap()[0] as usize;
+            let got = picked.log_prob.into_data().try_to_vec::<f32>().unwrap()[0] as f64;
+            let t = t.unwrap_or(1.0) as f64;
+            let total: f64 = values.iter().map(|&l| (l as f64 / t).exp()).sum();
+            let expected = values[pick] as f64 / t - total.ln();
+            assert!((got - expected).abs() < 1e-5, "t = {t}: pick {pick} scored {got}, expected {expected}");
         }
     }
 
