@@ -1,6 +1,6 @@
 #!/usr/bin/env bash
-# Time and peak memory of one short REINFORCE epoch at three batch shapes: 8 instances whole,
-# 32 whole, and 32 in chunks of 8 (`micro_batch`, gradient accumulation). Each is stage 23's
+# Time and peak memory of one short REINFORCE epoch at four batch shapes: 8 instances whole,
+# 32 whole, and 32 in chunks of 8 or of 4 (`micro_batch`, gradient accumulation). Each is stage 23's
 # REINFORCE (the shared baseline over the 8 views, the index's network) cut to 64 Mixed T100U4
 # instances, 16 validation instances, one calibration batch and one worker, started from the
 # index's C2T-JA. Usage: bash scripts/bench-micro-batch.sh [C2T_BINARY]
@@ -10,7 +10,7 @@ C2T="${1:-${CARGO_TARGET_DIR:-$HOME/.cache/c2t/target}/release/c2t}"
 MODEL=models/cpu-glimpse-dagger-rl-c2t-ja/model.c2t
 work=$(mktemp -d)
 trap 'rm -rf "$work"' EXIT
-for shape in "8 0" "32 0" "32 8"; do
+for shape in "8 0" "32 0" "32 8" "32 4"; do
   set -- $shape
   cat > "$work/config.toml" <<TOML
 variant = "c2t-ja"
