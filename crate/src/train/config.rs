@@ -133,8 +133,8 @@ pub struct TrainConfig {
     /// Instances a worker decodes and back-propagates at once. A worker's share of a batch
     /// larger than this is taken in consecutive chunks of at most `micro_batch` instances,
     /// each back-propagated before the next and their gradients summed before the one
-    /// optimizer step (gradient accumulation), so a large batch needs the memory and the
-    /// per-instance time of a small one. Each chunk is computed as a worker's share at its
+    /// optimizer step (gradient accumulation), so a large batch needs the memory of a small
+    /// one. Each chunk is computed as a worker's share at its
     /// offset would be (its own BatchNorm statistics, its own sampling seed), so one worker
     /// with `micro_batch = m` gives the gradients of `batch_size / m` workers. Default 0:
     /// each share at once.
@@ -276,12 +276,7 @@ impl TrainConfig {
                 config.shared_views
             )));
         }
-        if config.sampling_temperature_checked().is_none() {
-            return Err(TrainError::Config(format!(
-                "sampling_temperature ({}) must be finite and positive",
-                config.sampling_temperature
-            )));
-        }
+        config.checked_sampling_temperature()?;
         if config.workers > config.batch_size {
             return Err(TrainError::Config(format!(
                 "workers ({}) must not exceed batch_size ({})",
@@ -399,9 +394,14 @@ impl TrainConfig {
         Ok(())
     }
 
-    /// The sampling temperature of REINFORCE's episodes, if it is finite and positive.
-    pub(super) fn sampling_temperature_checked(&self) -> Option<crate::temperature::Temperature> {
-        crate::temperature::Temperature::new(self.sampling_temperature as f32)
+    /// The sampling temperature of REINFORCE's episodes, refused unless finite and positive.
+    pub(super) fn checked_sampling_temperature(&self) -> Result<crate::temperature::Temperature, TrainError> {
+        crate::temperature::Temperature::new(self.sampling_temperature as f32).ok_or_else(|| {
+            TrainError::Config(format!(
+                "sampling_temperature ({}) must be finite and positive",
+                self.sampling_temperature
+            ))
+        })
     }
 
     /// Writes the configuration as TOML.

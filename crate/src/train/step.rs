@@ -174,9 +174,9 @@ impl BatchStep<'_> {
 
     /// How REINFORCE samples the share at `offset`: at the configured temperature, the
     /// noise seeded from the batch's seed and the offset.
-    fn sampling(&self, offset: usize) -> Selection {
-        let temperature = self.config.sampling_temperature_checked().expect("checked when the config was read");
-        Selection::Sample { seed: derive_seed(self.batch_seed, offset as u64), temperature }
+    fn sampling(&self, offset: usize) -> Result<Selection, TrainError> {
+        let temperature = self.config.checked_sampling_temperature()?;
+        Ok(Selection::Sample { seed: derive_seed(self.batch_seed, offset as u64), temperature })
     }
 
     /// Decodes a batch in the configured environment: the core's MDP, or the MDP on the
@@ -207,7 +207,7 @@ impl BatchStep<'_> {
         offset: usize,
     ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
         let refs: Vec<&Instance> = instances.iter().collect();
-        let sampling = self.sampling(offset);
+        let sampling = self.sampling(offset)?;
         let sampled = self.decode(policy, &refs, sampling, true, self.training)?;
         let greedy = self.decode(self.baseline, &refs, Selection::Greedy, false, self.inference)?;
         let r = completion_rates(instances, sampled.rollouts.iter().map(|x| x.reward));
@@ -229,7 +229,7 @@ impl BatchStep<'_> {
         let views: Vec<Instance> =
             instances.iter().flat_map(|i| (0..views_per).map(move |k| transformed(i, k))).collect();
         let refs: Vec<&Instance> = views.iter().collect();
-        let sampling = self.sampling(offset);
+        let sampling = self.sampling(offset)?;
         let sampled = self.decode(policy, &refs, sampling, true, self.training)?;
         let rates = completion_rates(&views, sampled.rollouts.iter().map(|x| x.reward));
         let advantages = shared_advantages(&rates, views_per);
