@@ -112,11 +112,8 @@ impl BatchStep<'_> {
         offset: usize,
         batch_len: usize,
     ) -> Result<StepResult, TrainError> {
-        let chunk = match self.config.micro_batch {
-            0 => instances.len().max(1),
-            m => m,
-        };
-        if instances.len() <= chunk {
+        let chunk = self.config.micro_batch;
+        if chunk == 0 || instances.len() <= chunk {
             return self.share(policy, instances, offset, batch_len);
         }
         let results = instances
