@@ -126,6 +126,10 @@ pub struct DecoderConfig {
     /// [`DistancePrior`] (beyond the paper). Default false: the paper's logits.
     #[config(default = false)]
     pub distance_prior: bool,
+    /// Whether the [`DistancePrior`] also rewards each task by the open tasks around it
+    /// ([`DensityPrior`], beyond the paper). Only with the distance prior. Default false.
+    #[config(default = false)]
+    pub density_prior: bool,
     /// Whether each UAV's cross-attention (equation 13) attends only to the nodes open to
     /// it this round and the base (beyond the paper, as the Attention Model masks its
     /// glimpse). The paper's cross-attention attends to every node whatever the state, so
@@ -144,6 +148,77 @@ pub const DISTANCE_PRIOR_SCALE: f64 = 100.0;
 /// the remaining range, both penalized. They rank the tasks nearest first when the network's
 /// own compatibilities are equal, and a trained network adds its preferences on top.
 pub const DISTANCE_PRIOR_INITIAL: [f32; 2] = [8.0, 2.0];
+
+/// The length `σ` over which a [`DensityPrior`]'s neighbours count: a task at distance `d`
+/// weighs `exp(-d / σ)`, in the map's units.
+pub const DENSITY_PRIOR_RADIUS: f32 = 0.1;
+
+/// The weight a fresh [`DensityPrior`] starts from. Set by hand on a trained network without
+/// the prior, it lifted greedy decoding by about half a point on Mixed T100U4 and by more on
+/// clustered tasks (docs/TRAINING.md, *The density prior*).
+pub const DENSITY_PRIOR_INITIAL: f32 = 2.0;
+
+/// A learned reward on the compatibility logits for the work around each task (beyond the
+/// paper): task `j` gets `w_density · ln(1 + Σ_k exp(-d(j, k) / σ))`, the sum over the other
+/// tasks open to some UAV this round, with `σ` = [`DENSITY_PRIOR_RADIUS`]. It is added to the
+/// [`DistancePrior`]'s score before that is made relative, so the UAV's best task still gets
+/// no bias and the base none. A task among many open ones leads on to more work for the same
+/// flight, which a network that embeds coordinates linearly sees poorly. The weight is
+/// stored divided by [`DISTANCE_PRIOR_SCALE`].
+#[derive(Module, Debug)]
+pub struct DensityPrior {
+    weight: Param<Tensor<1>>,
+}
+
+impl DensityPrior {
+    /// A prior with the given weight.
+    pub fn new(weight: f32, device: &Device) -> Self {
+        let stored = weight / DISTANCE_PRIOR_SCALE as f32;
+        Self { weight: Param::from_tensor(Tensor::from_data(TensorData::new(vec![stored], [1]), device)) }
+    }
+
+    /// The weight `[w_density]` as it acts on the logits.
+    pub fn weight(&self) -> Tensor<1> {
+        self.weight.val().mul_scalar(DISTANCE_PRIOR_SCALE)
+    }
+
+    /// Each pair of nodes' affinity `exp(-d / σ)`, zero on the diagonal: made once per
+    /// encoding.
+    ///
+    /// # Shapes
+    /// - positions: `[batch, nodes, 2]`
+    /// - output: `[batch, nodes, nodes]`
+    pub fn affinity(positions: Tensor<3>) -> Tensor<3> {
+        let [batch, nodes, _] = positions.dims();
+        let device = positions.device();
+        let d = positions
+            .clone()
+            .reshape([batch, nodes, 1, 2])
+            .sub(positions.reshape([batch, 1, nodes, 2]))
+            .powi_scalar(2)
+            .sum_dim(3)
+            .reshape([batch, nodes, nodes])
+            .sqrt();
+        let diagonal = Tensor::<2, Bool>::from_data(
+            TensorData::new((0..nodes * nodes).map(|i| i / nodes == i % nodes).collect::<Vec<_>>(), [nodes, nodes]),
+            &device,
+        )
+        .reshape([1, nodes, nodes]);
+        d.div_scalar(-DENSITY_PRIOR_RADIUS).exp().mask_fill(diagonal.repeat_dim(0, batch), 0.0).detach()
+    }
+
+    /// The reward of every task, the same for every UAV.
+    ///
+    /// # Shapes
+    /// - affinity: `[batch, nodes, nodes]`, from [`DensityPrior::affinity`]
+    /// - tasks: `[batch, uavs, nodes]`, the feasibility mask without the base
+    /// - output: `[batch, 1, nodes]`
+    pub fn reward(&self, affinity: Tensor<3>, tasks: Tensor<3, Bool>) -> Tensor<3> {
+        let open = tasks.any_dim(1).float();
+        let around = open.matmul(affinity).add_scalar(1.0).log().detach();
+        around.mul(self.weight().reshape([1, 1, 1]))
+    }
+}
 
 /// A learned bias on the compatibility logits from each UAV's distances (beyond the
 /// paper): each task's penalty `-(w_leg · d(u, j) + w_range · (d(u, j) + d(j, base)) /
@@ -208,6 +283,7 @@ impl DistancePrior {
     /// - base: `[batch, uavs, nodes]`, true at the base
     /// - output: the bias `[batch, uavs, nodes]`, zero at the base and at each UAV's least
     ///   penalized feasible task
+    /// - reward: `[batch, 1, nodes]`, a [`DensityPrior`]'s reward added to the score, if any
     pub fn forward(
         &self,
         positions: Tensor<3>,
@@ -215,8 +291,13 @@ impl DistancePrior {
         uav_state: Tensor<3>,
         tasks: Tensor<3, Bool>,
         base: Tensor<3, Bool>,
+        reward: Option<Tensor<3>>,
     ) -> Tensor<3> {
         let penalty = self.penalty(positions, to_base, uav_state);
+        let penalty = match reward {
+            Some(reward) => penalty.add(reward),
+            None => penalty,
+        };
         // The least penalty among the feasible tasks; a UAV with none gets zero.
         let any = tasks.clone().any_dim(2);
         let best = penalty.clone().mask_fill(tasks.bool_not(), MASKED).max_dim(2).mask_fill(any.bool_not(), 0.0);
@@ -313,6 +394,8 @@ impl DecoderConfig {
             frozen_statistics: self.frozen_statistics,
             cross_attention: AttentionConfig::new(self.d_model, self.n_heads).init(device),
             distance_prior: self.distance_prior.then(|| DistancePrior::new(DISTANCE_PRIOR_INITIAL, device)),
+            density_prior: (self.distance_prior && self.density_prior)
+                .then(|| DensityPrior::new(DENSITY_PRIOR_INITIAL, device)),
             masked_glimpse: self.masked_glimpse,
             d_model: self.d_model,
             tanh_clip: self.tanh_clip,
@@ -332,6 +415,7 @@ pub struct Decoder {
     frozen_statistics: bool,
     cross_attention: Attention,
     distance_prior: Option<DistancePrior>,
+    density_prior: Option<DensityPrior>,
     /// See [`DecoderConfig::masked_glimpse`].
     masked_glimpse: bool,
     d_model: usize,
@@ -350,6 +434,8 @@ pub struct EncodedNodes {
     /// The nodes' coordinates `[batch, nodes, 2]` and distances to the base `[batch,
     /// nodes]`, for the [`DistancePrior`].
     distances: Option<(Tensor<3>, Tensor<2>)>,
+    /// Each pair of nodes' affinity `[batch, nodes, nodes]`, for the [`DensityPrior`].
+    affinity: Option<Tensor<3>>,
     /// True at the base, `[1, 1, nodes]`: made once per encoding, so that no round
     /// uploads it.
     base: Tensor<3, Bool>,
@@ -370,6 +456,12 @@ impl EncodedNodes {
     /// nodes]`, when the decoder has a distance prior.
     pub(crate) fn distances(&self) -> Option<&(Tensor<3>, Tensor<2>)> {
         self.distances.as_ref()
+    }
+
+    /// Each pair of nodes' affinity `[batch, nodes, nodes]`, when the decoder has a density
+    /// prior.
+    pub(crate) fn affinity(&self) -> Option<&Tensor<3>> {
+        self.affinity.as_ref()
     }
 
     /// Each instance `times` times in a row: instance `b` becomes `b * times .. (b + 1) *
@@ -394,6 +486,9 @@ impl EncodedNodes {
                     positions.reshape([batch, 1, nodes * 2]).repeat_dim(1, times).reshape([batch * times, nodes, 2]),
                     to_base.reshape([batch, 1, nodes]).repeat_dim(1, times).reshape([batch * times, nodes]),
                 )
+            }),
+            affinity: self.affinity.clone().map(|a| {
+                a.reshape([batch, 1, nodes * nodes]).repeat_dim(1, times).reshape([batch * times, nodes, nodes])
             }),
         }
     }
@@ -459,6 +554,8 @@ pub(crate) struct RoundWeights {
     pub norm_epsilon: f64,
     /// The distance prior's `[w_leg, w_range]` as they act on the logits.
     pub distance_prior: Option<Tensor<1>>,
+    /// The density prior's `[w_density]` as it acts on the logits.
+    pub density_prior: Option<Tensor<1>>,
     /// See [`DecoderConfig::masked_glimpse`].
     pub masked_glimpse: bool,
     pub tanh_clip: f64,
@@ -490,6 +587,7 @@ impl Decoder {
             norm_beta: self.uav_norm.beta.val(),
             norm_epsilon: self.uav_norm.epsilon,
             distance_prior: self.distance_prior.as_ref().map(DistancePrior::weights),
+            density_prior: self.density_prior.as_ref().map(DensityPrior::weight),
             masked_glimpse: self.masked_glimpse,
             tanh_clip: self.tanh_clip,
         }
@@ -554,9 +652,24 @@ impl Decoder {
         self.distance_prior.as_ref()
     }
 
-    /// Gives the decoder a distance prior with the given weights, or takes it away.
+    /// Gives the decoder a distance prior with the given weights, or takes it away (and
+    /// the density prior with it).
     pub fn set_distance_prior(&mut self, weights: Option<[f32; 2]>, device: &Device) {
         self.distance_prior = weights.map(|w| DistancePrior::new(w, device));
+        if self.distance_prior.is_none() {
+            self.density_prior = None;
+        }
+    }
+
+    /// The density prior, if the decoder has one.
+    pub fn density_prior(&self) -> Option<&DensityPrior> {
+        self.density_prior.as_ref()
+    }
+
+    /// Gives the decoder a density prior with the given weight, or takes it away. It acts
+    /// only beside a distance prior.
+    pub fn set_density_prior(&mut self, weight: Option<f32>, device: &Device) {
+        self.density_prior = weight.map(|w| DensityPrior::new(w, device));
     }
 
     /// Prepares the per-encoding projections.
@@ -570,8 +683,9 @@ impl Decoder {
             let [batch, n, _] = positions.dims();
             let base = positions.clone().slice([0..batch, 0..1, 0..2]);
             let to_base = positions.clone().sub(base).powi_scalar(2).sum_dim(2).reshape([batch, n]).sqrt();
-            (positions.detach(), to_base.detach())
+            (positions.clone().detach(), to_base.detach())
         });
+        let affinity = self.density_prior.as_ref().map(|_| DensityPrior::affinity(positions.clone()));
         let n = nodes.dims()[1];
         let base = Tensor::<1, Bool>::from_data(
             TensorData::new((0..n).map(|j| j == 0).collect::<Vec<_>>(), [n]),
@@ -582,6 +696,7 @@ impl Decoder {
             cross: self.cross_attention.keys_values(nodes.clone()),
             pha_keys: self.pha.as_ref().map(|pha| pha.keys(nodes.clone())),
             distances,
+            affinity,
             base,
             nodes,
             padding,
@@ -602,10 +717,19 @@ impl Decoder {
             let [_, n] = encoded.padding.dims();
             encoded.padding.clone().reshape([batch, 1, n])
         };
+        let reward = match (&self.density_prior, &encoded.affinity) {
+            (Some(prior), Some(affinity)) => Some(prior.reward(affinity.clone(), tasks.clone())),
+            _ => None,
+        };
         let bias = match (&self.distance_prior, &encoded.distances) {
-            (Some(prior), Some((positions, to_base))) => {
-                Some(prior.forward(positions.clone(), to_base.clone(), inputs.uav_state.clone(), tasks.clone(), base))
-            }
+            (Some(prior), Some((positions, to_base))) => Some(prior.forward(
+                positions.clone(),
+                to_base.clone(),
+                inputs.uav_state.clone(),
+                tasks.clone(),
+                base,
+                reward,
+            )),
             _ => None,
         };
         let uavs = self.uav_embedding.forward(inputs.uav_state);
@@ -662,7 +786,7 @@ mod tests {
         let tasks = Tensor::<3, Bool>::from_data(TensorData::new(tasks, [1, 2, 3]), &device);
         let base: Vec<bool> = (0..6).map(|k| k % 3 == 0).collect();
         let base = Tensor::<3, Bool>::from_data(TensorData::new(base, [1, 2, 3]), &device);
-        let bias = prior.forward(p, b, s, tasks, base).into_data().try_to_vec::<f32>().unwrap();
+        let bias = prior.forward(p, b, s, tasks, base, None).into_data().try_to_vec::<f32>().unwrap();
         for u in 0..2 {
             let best = (1..3).filter(|&j| feasible[u * 3 + j]).map(|j| penalty[u * 3 + j]).fold(f32::MIN, f32::max);
             assert_eq!(bias[u * 3], 0.0, "the base gets no bias");

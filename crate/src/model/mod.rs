@@ -68,6 +68,8 @@ pub enum ConfigError {
     TanhClip(f64),
     #[error("logit_scale ({0}) must be finite and positive")]
     LogitScale(f64),
+    #[error("density_prior needs distance_prior: it adds to the distance prior's score")]
+    DensityWithoutDistance,
 }
 
 /// Configuration of [`PolicyNetwork`]; the defaults are the paper's.
@@ -125,6 +127,12 @@ pub struct PolicyConfig {
     /// paper's logits. An option, so that model files from before it still load.
     #[config(default = "None")]
     pub distance_prior: Option<bool>,
+    /// Beyond the paper: `Some(true)` adds to the distance prior's score a learned reward for
+    /// the open tasks around each task ([`decoder::DensityPrior`]); it needs
+    /// `distance_prior`. Default none, as `Some(false)`. An option, so that model files from
+    /// before it still load.
+    #[config(default = "None")]
+    pub density_prior: Option<bool>,
     /// Beyond the paper: `Some(true)` sends a UAV home only when no task is open to it. In
     /// every pick of a round the base is closed to a UAV while some task is feasible for it
     /// and not yet taken by a teammate's earlier pick; a teacher's pick that breaks the rule
@@ -178,6 +186,9 @@ impl PolicyConfig {
         if !(self.tanh_clip.is_finite() && self.tanh_clip > 0.0) {
             return Err(ConfigError::TanhClip(self.tanh_clip));
         }
+        if self.density_prior.unwrap_or(false) && !self.distance_prior.unwrap_or(false) {
+            return Err(ConfigError::DensityWithoutDistance);
+        }
         if let Some(scale) = self.logit_scale {
             if !(scale.is_finite() && scale > 0.0) {
                 return Err(ConfigError::LogitScale(scale));
@@ -217,6 +228,7 @@ impl PolicyConfig {
                 .with_round_statistics(self.round_statistics.unwrap_or(0))
                 .with_frozen_statistics(self.frozen_decoder_statistics.unwrap_or(false))
                 .with_distance_prior(self.distance_prior.unwrap_or(false))
+                .with_density_prior(self.density_prior.unwrap_or(false))
                 .with_masked_glimpse(self.masked_glimpse.unwrap_or(false))
                 .init(device),
         })

@@ -274,6 +274,16 @@ pub fn initial_state_from(
             if header.config.distance_prior.unwrap_or(false) == wants_prior {
                 header.config.distance_prior = policy_config.distance_prior;
             }
+            // So may a model without the density prior: it starts from its initial weight.
+            let wants_density = policy_config.density_prior.unwrap_or(false);
+            if wants_density && network.decoder.density_prior().is_none() && network.decoder.distance_prior().is_some()
+            {
+                network.decoder.set_density_prior(Some(crate::model::decoder::DENSITY_PRIOR_INITIAL), &training);
+                header.config.density_prior = policy_config.density_prior;
+            }
+            if header.config.density_prior.unwrap_or(false) == wants_density {
+                header.config.density_prior = policy_config.density_prior;
+            }
             if header.config != policy_config {
                 return Err(TrainError::Config(format!(
                     "the starting model is a different network than the config's: {:?} against {:?}",

@@ -74,6 +74,7 @@ pub(super) struct HostDecoder {
     norm_beta: Vec<f32>,
     norm_epsilon: f32,
     distance_prior: Option<[f32; 2]>,
+    density_prior: Option<f32>,
     masked_glimpse: bool,
     tanh_clip: f32,
 }
@@ -95,6 +96,8 @@ pub(super) struct HostEncoding {
     padding: Vec<bool>,
     /// Coordinates `[batch, nodes, 2]` and distances to the base `[batch, nodes]`.
     distances: Option<(Vec<f32>, Vec<f32>)>,
+    /// Each pair of nodes' affinity, `[batch, nodes, nodes]`, for the density prior.
+    affinity: Option<Vec<f32>>,
 }
 
 /// `[outer, rows, columns]` flattened, as `[outer, columns, rows]`.
@@ -139,6 +142,7 @@ struct EncodingAt {
     pha_keys: Option<usize>,
     padding: usize,
     distances: Option<(usize, usize)>,
+    affinity: Option<usize>,
 }
 
 fn push_encoding(reads: &mut Reads, encoded: &EncodedNodes) -> EncodingAt {
@@ -152,6 +156,7 @@ fn push_encoding(reads: &mut Reads, encoded: &EncodedNodes) -> EncodingAt {
         pha_keys: encoded.pha_keys().map(|k| reads.push(k.clone())),
         padding: reads.push(encoded.padding.clone().float()),
         distances: encoded.distances().map(|(p, b)| (reads.push(p.clone()), reads.push(b.clone()))),
+        affinity: encoded.affinity().map(|a| reads.push(a.clone())),
     }
 }
 
@@ -168,6 +173,7 @@ fn take_encoding(values: &mut [Vec<f32>], at: &EncodingAt) -> HostEncoding {
         pha_keys: at.pha_keys.map(&mut take),
         padding: take(at.padding).into_iter().map(|p| p != 0.0).collect(),
         distances: at.distances.map(|(p, b)| (take(p), take(b))),
+        affinity: at.affinity.map(&mut take),
     }
 }
 
@@ -194,6 +200,7 @@ impl HostDecoder {
         let norm = [weights.norm_mean, weights.norm_var].map(|t| reads.push(t));
         let affine = [weights.norm_gamma, weights.norm_beta].map(|t| reads.push(t));
         let prior = weights.distance_prior.map(|t| reads.push(t));
+        let density = weights.density_prior.map(|t| reads.push(t));
         let encoding = push_encoding(&mut reads, encoded);
         let mut values = reads.read().await?;
         let decoder = HostDecoder {
@@ -209,6 +216,7 @@ impl HostDecoder {
             norm_beta: std::mem::take(&mut values[affine[1]]),
             norm_epsilon: weights.norm_epsilon as f32,
             distance_prior: prior.map(|at| [values[at][0], values[at][1]]),
+            density_prior: density.map(|at| values[at][0]),
             masked_glimpse: weights.masked_glimpse,
             tanh_clip: weights.tanh_clip as f32,
         };
@@ -327,13 +335,14 @@ impl HostDecoder {
         let scale = (d as f32).sqrt();
         let transposed = &e.encoding.embeddings_t[e.b * d * nodes..(e.b + 1) * d * nodes];
         let mut scores = vec![0.0f32; nodes];
+        let reward = self.density_reward(e);
         for &u in &live {
             scores.fill(0.0);
             for (g, column) in glimpse[u * d..(u + 1) * d].iter().zip(transposed.chunks_exact(nodes)) {
                 axpy(&mut scores, *g, column);
             }
             let open_to = e.feasible(u);
-            let bias = self.prior_bias(e, u);
+            let bias = self.prior_bias(e, u, reward.as_deref());
             let row = &mut out[u * nodes..(u + 1) * nodes];
             for j in (0..nodes).filter(|&j| open_to[j]) {
                 let logit = libm::tanhf(scores[j] / scale) * self.tanh_clip;
@@ -378,11 +387,28 @@ impl HostDecoder {
         context
     }
 
-    /// The distance prior's bias for UAV `u`, `[nodes]`, where it may go (see
-    /// [`DistancePrior`](crate::model::decoder::DistancePrior)): each task's penalty less
-    /// that of the UAV's least penalized feasible task, zero at the base.
+    /// The density prior's reward of every node, `[nodes]` (see
+    /// [`DensityPrior`](crate::model::decoder::DensityPrior)): `w · ln(1 + Σ_k a(j, k))`
+    /// over the tasks `k` open to some UAV this round, `a` the encoding's affinity.
     #[inline(always)]
-    fn prior_bias(&self, e: &Element<'_>, u: usize) -> Option<Vec<f32>> {
+    fn density_reward(&self, e: &Element<'_>) -> Option<Vec<f32>> {
+        let (w, affinity) = (self.density_prior?, e.encoding.affinity.as_ref()?);
+        let (uavs, nodes) = (e.uavs, e.nodes);
+        let open: Vec<usize> = (1..nodes).filter(|&k| (0..uavs).any(|v| e.feasible(v)[k])).collect();
+        let block = &affinity[e.b * nodes * nodes..(e.b + 1) * nodes * nodes];
+        let mut around = vec![0.0f32; nodes];
+        for &k in &open {
+            axpy(&mut around, 1.0, &block[k * nodes..(k + 1) * nodes]);
+        }
+        Some(around.into_iter().map(|a| w * libm::logf(1.0 + a)).collect())
+    }
+
+    /// The distance prior's bias for UAV `u`, `[nodes]`, where it may go (see
+    /// [`DistancePrior`](crate::model::decoder::DistancePrior)): each task's penalty, with
+    /// the density prior's `reward` added where there is one, less that of the UAV's least
+    /// penalized feasible task, zero at the base.
+    #[inline(always)]
+    fn prior_bias(&self, e: &Element<'_>, u: usize, reward: Option<&[f32]>) -> Option<Vec<f32>> {
         let ([w_leg, w_range], (positions, to_base)) = (self.distance_prior?, e.encoding.distances.as_ref()?);
         let (b, nodes) = (e.b, e.nodes);
         let state = &e.data.uav_state[(b * e.uavs + u) * 3..(b * e.uavs + u + 1) * 3];
@@ -395,6 +421,9 @@ impl HostDecoder {
             let leg = (dx * dx + dy * dy).sqrt();
             let share = (leg + to_base[b * nodes + j]) / remaining;
             penalty[j] = -(leg * w_leg + share * w_range);
+            if let Some(reward) = reward {
+                penalty[j] += reward[j];
+            }
             best = best.max(penalty[j]);
         }
         if best == f32::NEG_INFINITY {

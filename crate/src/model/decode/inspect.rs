@@ -24,6 +24,10 @@ pub struct Inspection {
     /// logit gets `-(w_leg · leg + w_range · share of the remaining range)`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub distance_prior: Option<Vec<f32>>,
+    /// The decoder's density prior as `[w_density]`, if it has one: every task's logit
+    /// also gets `w_density · ln(1 + Σ exp(-d / σ))` over the other open tasks.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub density_prior: Option<Vec<f32>>,
     /// Whether the network decodes under [`PolicyConfig::return_when_stuck`]: then a
     /// UAV's base is also closed while a task is open to it.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
@@ -109,6 +113,7 @@ pub(super) async fn inspection(
         at.push((attention, norms, weights, mix));
     }
     let prior = network.decoder.distance_prior().map(|prior| reads.push(prior.weights()));
+    let density = network.decoder.density_prior().map(|prior| reads.push(prior.weight()));
     let values = reads.read().await?;
     let views = at
         .into_iter()
@@ -124,6 +129,7 @@ pub(super) async fn inspection(
         layers: views,
         rounds,
         distance_prior: prior.map(|i| values[i].clone()),
+        density_prior: density.map(|i| values[i].clone()),
         return_when_stuck: config.returns_when_stuck(),
     })
 }
