@@ -403,6 +403,30 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     assert!(!out.status.success(), "a model with the prior started a run without it");
     assert!(String::from_utf8_lossy(&out.stderr).contains("different network"));
 
+    // So may a run with the density prior start from a model with the distance prior
+    // alone: the density prior starts at its initial weight, the distance prior keeps its.
+    let with_density = dir.join("density.toml");
+    std::fs::write(
+        &with_density,
+        std::fs::read_to_string(&with_prior).unwrap().replace("[model]", "[model]\ndensity_prior = true"),
+    )
+    .unwrap();
+    let seventh = dir.join("seventh");
+    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
+        .args(["train", "--out", seventh.to_str().unwrap(), "--config", with_density.to_str().unwrap()])
+        .args(["--init", fifth.join("model.c2t").to_str().unwrap()])
+        .stderr(std::process::Stdio::null())
+        .status()
+        .unwrap();
+    assert!(status.success());
+    let (header, network) = from_bytes(&std::fs::read(seventh.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    assert_eq!(header.config.density_prior, Some(true));
+    let weight = network.decoder.density_prior().expect("the model has the density prior").weight();
+    let weight = weight.into_data().try_to_vec::<f32>().unwrap();
+    assert!((weight[0] - c2t::model::decoder::DENSITY_PRIOR_INITIAL).abs() < 1e-4, "{weight:?}");
+    let kept = network.decoder.distance_prior().unwrap().weights().into_data().try_to_vec::<f32>().unwrap();
+    assert_eq!(kept, weights, "the distance prior's weights are the model's");
+
     let other = dir.join("other.toml");
     std::fs::write(&other, CONFIG.replace("variant = \"c2t-ja\"", "variant = \"am-joint\"")).unwrap();
     let out = Command::new(env!("CARGO_BIN_EXE_c2t"))

@@ -811,6 +811,46 @@ mod tests {
         }
     }
 
+    /// Each task's reward is `w · ln(1 + Σ exp(-d / σ))` over the other tasks open to some
+    /// UAV, the same for every UAV: a task closed to all counts for none, and a task's own
+    /// openness does not count for it.
+    #[test]
+    fn the_density_prior_rewards_the_open_tasks_around_each_task() {
+        let device = Device::flex();
+        let positions = [[0.5f32, 0.5], [0.5, 0.6], [0.6, 0.6], [0.9, 0.1], [0.55, 0.55]];
+        let flat: Vec<f32> = positions.iter().flatten().copied().collect();
+        let positions_t = Tensor::<3>::from_data(TensorData::new(flat, [1, 5, 2]), &device);
+        let affinity = DensityPrior::affinity(positions_t);
+        // Task 1 is open to UAV 0, tasks 2 and 3 to UAV 1, task 4 to neither.
+        let tasks = [false, true, false, false, false, false, false, true, true, false];
+        let tasks = Tensor::<3, Bool>::from_data(TensorData::new(tasks.to_vec(), [1, 2, 5]), &device);
+        let prior = DensityPrior::new(1.5, &device);
+        let reward = prior.reward(affinity, tasks).into_data().try_to_vec::<f32>().unwrap();
+        assert_eq!(reward.len(), 5, "one reward per node, shared by the UAVs");
+        let open = [1, 2, 3];
+        for (j, p) in positions.iter().enumerate() {
+            let around: f32 = open
+                .iter()
+                .filter(|&&k| k != j)
+                .map(|&k: &usize| {
+                    let q = positions[k];
+                    (-((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt() / DENSITY_PRIOR_RADIUS).exp()
+                })
+                .sum();
+            let expected = 1.5 * (1.0 + around).ln();
+            assert!((reward[j] - expected).abs() < 1e-5, "node {j}: {} against {expected}", reward[j]);
+        }
+        assert!(reward[4] > reward[3], "a task among open ones gets more than a lone one");
+    }
+
+    /// The density prior is refused without the distance prior, whose score it adds to.
+    #[test]
+    fn the_density_prior_needs_the_distance_prior() {
+        let config = crate::model::PolicyConfig::new().with_density_prior(Some(true));
+        assert!(matches!(config.check(), Err(crate::model::ConfigError::DensityWithoutDistance)));
+        assert!(config.with_distance_prior(Some(true)).check().is_ok());
+    }
+
     /// Under a masked glimpse a node closed to every UAV and in no history changes no open
     /// pair's logit, whatever its embedding; under the paper's cross-attention it does.
     #[test]

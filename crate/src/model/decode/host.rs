@@ -515,17 +515,18 @@ mod tests {
     }
 
     /// Small networks of every decoder the variants build: PHA or not, the distance prior
-    /// or not, per-round statistics or not (made up, as calibration would leave them), the
-    /// masked glimpse or not.
+    /// (with the density prior or not) or not, per-round statistics or not (made up, as
+    /// calibration would leave them), the masked glimpse or not.
     fn networks(device: &Device) -> Vec<(String, PolicyConfig, PolicyNetwork)> {
         let mut out = Vec::new();
         let mut seeded = Seeded(Rng::seed_from(31), Vec::new());
-        for (variant, prior, by_round, masked) in [
-            (Variant::C2tJa, true, false, false),
-            (Variant::C2tJa, false, true, false),
-            (Variant::C2tJa, true, false, true),
-            (Variant::NoPha, true, false, false),
-            (Variant::AmJoint, false, false, true),
+        for (variant, prior, by_round, masked, density) in [
+            (Variant::C2tJa, true, false, false, false),
+            (Variant::C2tJa, false, true, false, false),
+            (Variant::C2tJa, true, false, true, false),
+            (Variant::NoPha, true, false, false, false),
+            (Variant::AmJoint, false, false, true, false),
+            (Variant::C2tJa, true, false, true, true),
         ] {
             let config = PolicyConfig::variant(variant)
                 .with_d_model(32)
@@ -533,6 +534,7 @@ mod tests {
                 .with_d_ff(32)
                 .with_n_layers(1)
                 .with_distance_prior(Some(prior))
+                .with_density_prior(Some(density))
                 .with_masked_glimpse(Some(masked));
             let mut network = config.init(device).unwrap().map(&mut seeded);
             // Running statistics are not parameters: these replace a fresh norm's identity.
@@ -545,7 +547,7 @@ mod tests {
                 network.decoder.set_round_norm(Some(RoundNorm::from_statistics(mean, var)));
             }
             out.push((
-                format!("{variant:?}, prior {prior}, by round {by_round}, masked glimpse {masked}"),
+                format!("{variant:?}, prior {prior}, density {density}, by round {by_round}, masked glimpse {masked}"),
                 config,
                 network,
             ));
