@@ -53,8 +53,9 @@ pub struct BenchArgs {
     seed: u64,
     /// Also compare every method with the one of this label, instance by instance: the mean
     /// difference of their ATCR with its 95% interval, and the instances each is ahead on.
+    /// Given several times, every method is compared with each of them in turn.
     #[arg(long, value_name = "LABEL")]
-    paired_against: Option<String>,
+    paired_against: Vec<String>,
     /// Solve this many instances at a time, each on a thread of its own (one per core at
     /// most is wise: a timed method's budget is wall-clock time). The plans, and so the
     /// ATCR, are those of one job; each instance's time is its own.
@@ -213,7 +214,7 @@ pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
         }
     }
     methods.extend(args.solvers.iter().cloned());
-    if let Some(label) = &args.paired_against {
+    for label in &args.paired_against {
         c2t::bench::check_against(methods.iter().map(|m| m.label.as_str()), label).context("--paired-against")?;
     }
     let solvers = methods.iter().map(|m| solver_of(m, device)).collect::<Result<Vec<_>>>()?;
@@ -238,10 +239,11 @@ pub fn run(args: BenchArgs, device: DeviceChoice) -> Result<()> {
         }
     }
     c2t::bench::fill_gaps(&mut rows);
-    let paired = match &args.paired_against {
-        Some(label) => Some(c2t::bench::paired(&rows, label).context("--paired-against")?),
-        None => None,
-    };
+    let mut paired = None;
+    for label in &args.paired_against {
+        let rows = c2t::bench::paired(&rows, label).context("--paired-against")?;
+        paired.get_or_insert_with(Vec::new).extend(rows);
+    }
     let machine = machine(device);
     if args.json {
         let mut out = serde_json::json!({ "suite": args.suite.map(|s| s.name()), "count": count, "seed": args.seed, "machine": machine, "rows": rows });

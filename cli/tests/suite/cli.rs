@@ -282,8 +282,8 @@ fn the_default_model_is_the_shipped_one_from_anywhere() {
 
 /// `--paired-against` compares each method with the named one instance by instance: in
 /// JSON, the mean difference is the difference of the two rows' means and the counts add up
-/// to the instances; in Markdown, a second table; a label no method has is refused before
-/// anything runs, with the labels there are.
+/// to the instances; in Markdown, a second table; given twice, both comparisons; a label no
+/// method has is refused before anything runs, with the labels there are.
 #[test]
 fn bench_compares_methods_instance_by_instance() {
     let args = ["bench", "--family", "T20U2", "--solver", "greedy", "--solver", "rnd=random", "--count", "6"];
@@ -302,6 +302,19 @@ fn bench_compares_methods_instance_by_instance() {
     let table = stdout(&out);
     assert!(table.contains("| Instance | Method | Against | ATCR difference (points) |"), "{table}");
     assert!(table.contains("| T20U2 | rnd | greedy | "), "{table}");
+    // Given twice, each method against each label, the first label's rows first.
+    let out = c2t(&[&args[..], &["--paired-against", "greedy", "--paired-against", "rnd", "--json"]].concat());
+    assert!(out.status.success(), "{}", stderr(&out));
+    let json: serde_json::Value = serde_json::from_str(&stdout(&out)).unwrap();
+    let pairs: Vec<(&str, &str)> = json["paired"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| (r["method"].as_str().unwrap(), r["against"].as_str().unwrap()))
+        .collect();
+    assert_eq!(pairs, [("rnd", "greedy"), ("greedy", "rnd")]);
+    let out = c2t(&[&args[..], &["--paired-against", "greedy", "--paired-against", "search"]].concat());
+    assert!(!out.status.success(), "a second unknown label is refused too");
     let out = c2t(&[&args[..], &["--paired-against", "search"]].concat());
     assert!(!out.status.success());
     assert!(
