@@ -10,7 +10,8 @@
 //!
 //! For each parameter (by path) it prints the size of the mean gradient against the mean
 //! size of the batches' gradients (1 when every batch agrees, about `1 / sqrt(BATCHES)`
-//! when they are independent noise), then the median of that ratio over all parameters.
+//! when they are independent noise), then the median of that ratio over all parameters,
+//! and the mean cosine between two batches' whole gradients.
 //! The batches are Mixed T100U4 instances from seed 7, 8 instances of 8 views each.
 
 use std::collections::BTreeMap;
@@ -107,6 +108,27 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         ratios.len(),
         ratios[ratios.len() / 2],
         1.0 / (batches as f64).sqrt()
+    );
+    // The whole gradient of each batch, every parameter's in one vector, and the mean
+    // cosine between two batches' vectors: about `s² / (s² + 1)` for a signal `s` times the
+    // size of one batch's noise, 0 for independent noise.
+    let whole: Vec<Vec<f64>> = per_batch
+        .iter()
+        .map(|b| b.values().filter(|g| !g.is_empty()).flat_map(|g| g.iter().map(|&x| f64::from(x))).collect())
+        .collect();
+    let mut cosines = Vec::new();
+    for i in 0..whole.len() {
+        for j in i + 1..whole.len() {
+            let dot: f64 = whole[i].iter().zip(&whole[j]).map(|(a, b)| a * b).sum();
+            cosines.push(dot / (norm(&whole[i]) * norm(&whole[j])).max(f64::MIN_POSITIVE));
+        }
+    }
+    let mean = cosines.iter().sum::<f64>() / cosines.len().max(1) as f64;
+    let spread = (cosines.iter().map(|c| (c - mean).powi(2)).sum::<f64>() / (cosines.len().max(2) - 1) as f64).sqrt();
+    println!(
+        "mean cosine between two batches' whole gradients: {mean:.4} (standard deviation {spread:.4} over {} pairs; 0 for noise); signal to one batch's noise {:.3}",
+        cosines.len(),
+        (mean.max(0.0) / (1.0 - mean).max(f64::MIN_POSITIVE)).sqrt()
     );
     Ok(())
 }
