@@ -322,21 +322,25 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     std::fs::write(&config, never_accepted).unwrap();
     let first = dir.join("first");
     assert!(train(&first, &config, false).wait().unwrap().success());
+    // A run of `config` from the model `init`, into `out`: whether it succeeded.
+    let start = |out: &Path, config: &Path, init: &Path| {
+        Command::new(env!("CARGO_BIN_EXE_c2t"))
+            .args(["train", "--out", out.to_str().unwrap(), "--config", config.to_str().unwrap()])
+            .args(["--init", init.to_str().unwrap()])
+            .stderr(std::process::Stdio::null())
+            .status()
+            .unwrap()
+            .success()
+    };
+    // `config` with `line` added to its `[model]` table, written as `name`.
+    let with_model_line = |config: &Path, line: &str, name: &str| {
+        let path = dir.join(name);
+        let text = std::fs::read_to_string(config).unwrap().replace("[model]", &format!("[model]\n{line}"));
+        std::fs::write(&path, text).unwrap();
+        path
+    };
     let second = dir.join("second");
-    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args([
-            "train",
-            "--out",
-            second.to_str().unwrap(),
-            "--config",
-            config.to_str().unwrap(),
-            "--init",
-            first.join("model.c2t").to_str().unwrap(),
-        ])
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    assert!(start(&second, &config, &first.join("model.c2t")));
     let line = |dir: &Path| -> serde_json::Value {
         serde_json::from_str(std::fs::read_to_string(dir.join("metrics.jsonl")).unwrap().lines().next().unwrap())
             .unwrap()
@@ -355,39 +359,17 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     // The same network with its mixing logits stored at another scale: the starting
     // network computes what the model computes (the same first baseline), and its epoch of
     // several batches trains (the rescaled logits are parameters of their own).
-    let scaled = dir.join("scaled.toml");
-    std::fs::write(
-        &scaled,
-        std::fs::read_to_string(&config).unwrap().replace("[model]", "[model]\nlogit_scale = 100.0"),
-    )
-    .unwrap();
+    let scaled = with_model_line(&config, "logit_scale = 100.0", "scaled.toml");
     let fourth = dir.join("fourth");
-    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["train", "--out", fourth.to_str().unwrap(), "--config", scaled.to_str().unwrap()])
-        .args(["--init", first.join("model.c2t").to_str().unwrap()])
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    assert!(start(&fourth, &scaled, &first.join("model.c2t")));
     assert_eq!(&line(&fourth)["baseline_validation_atcr"], trained, "rescaled logits compute the same network");
 
     // A run with the distance prior may start from a model without it: the prior starts
     // at its initial weights on top of the model. The model it writes (never accepted, so
     // the starting network) has the prior, and such a model cannot start a run without it.
-    let with_prior = dir.join("prior.toml");
-    std::fs::write(
-        &with_prior,
-        std::fs::read_to_string(&config).unwrap().replace("[model]", "[model]\ndistance_prior = true"),
-    )
-    .unwrap();
+    let with_prior = with_model_line(&config, "distance_prior = true", "prior.toml");
     let fifth = dir.join("fifth");
-    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["train", "--out", fifth.to_str().unwrap(), "--config", with_prior.to_str().unwrap()])
-        .args(["--init", first.join("model.c2t").to_str().unwrap()])
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    assert!(start(&fifth, &with_prior, &first.join("model.c2t")));
     let (header, network) = from_bytes(&std::fs::read(fifth.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
     assert_eq!(header.config.distance_prior, Some(true));
     let weights = network.decoder.distance_prior().expect("the model has the prior").weights();
@@ -405,20 +387,9 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
 
     // So may a run with the density prior start from a model with the distance prior
     // alone: the density prior starts at its initial weight, the distance prior keeps its.
-    let with_density = dir.join("density.toml");
-    std::fs::write(
-        &with_density,
-        std::fs::read_to_string(&with_prior).unwrap().replace("[model]", "[model]\ndensity_prior = true"),
-    )
-    .unwrap();
+    let with_density = with_model_line(&with_prior, "density_prior = true", "density.toml");
     let seventh = dir.join("seventh");
-    let status = Command::new(env!("CARGO_BIN_EXE_c2t"))
-        .args(["train", "--out", seventh.to_str().unwrap(), "--config", with_density.to_str().unwrap()])
-        .args(["--init", fifth.join("model.c2t").to_str().unwrap()])
-        .stderr(std::process::Stdio::null())
-        .status()
-        .unwrap();
-    assert!(status.success());
+    assert!(start(&seventh, &with_density, &fifth.join("model.c2t")));
     let (header, network) = from_bytes(&std::fs::read(seventh.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
     assert_eq!(header.config.density_prior, Some(true));
     let weight = network.decoder.density_prior().expect("the model has the density prior").weight();
