@@ -370,7 +370,9 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     let with_prior = with_model_line(&config, "distance_prior = true", "prior.toml");
     let fifth = dir.join("fifth");
     assert!(start(&fifth, &with_prior, &first.join("model.c2t")));
-    let (header, network) = from_bytes(&std::fs::read(fifth.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    // The model file a run wrote.
+    let model_of = |out: &Path| from_bytes(&std::fs::read(out.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    let (header, network) = model_of(&fifth);
     assert_eq!(header.config.distance_prior, Some(true));
     let weights = network.decoder.distance_prior().expect("the model has the prior").weights();
     let weights = weights.into_data().try_to_vec::<f32>().unwrap();
@@ -390,10 +392,16 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     let with_density = with_model_line(&with_prior, "density_prior = true", "density.toml");
     let seventh = dir.join("seventh");
     assert!(start(&seventh, &with_density, &fifth.join("model.c2t")));
-    let (header, network) = from_bytes(&std::fs::read(seventh.join("model.c2t")).unwrap(), &Device::flex()).unwrap();
+    let (header, network) = model_of(&seventh);
     assert_eq!(header.config.density_prior, Some(true));
-    let weight = network.decoder.density_prior().expect("the model has the density prior").weight();
-    let weight = weight.into_data().try_to_vec::<f32>().unwrap();
+    let weight: Vec<f32> = network
+        .decoder
+        .density_prior()
+        .expect("the model has the density prior")
+        .weight()
+        .into_data()
+        .to_vec()
+        .unwrap();
     assert!((weight[0] - c2t::model::decoder::DENSITY_PRIOR_INITIAL).abs() < 1e-4, "{weight:?}");
     let kept = network.decoder.distance_prior().unwrap().weights().into_data().try_to_vec::<f32>().unwrap();
     assert_eq!(kept, weights, "the distance prior's weights are the model's");
