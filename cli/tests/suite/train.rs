@@ -394,14 +394,8 @@ fn a_run_starts_from_a_trained_model_and_refuses_another_network() {
     assert!(start(&seventh, &with_density, &fifth.join("model.c2t")));
     let (header, network) = model_of(&seventh);
     assert_eq!(header.config.density_prior, Some(true));
-    let weight: Vec<f32> = network
-        .decoder
-        .density_prior()
-        .expect("the model has the density prior")
-        .weight()
-        .into_data()
-        .to_vec()
-        .unwrap();
+    let weight = network.decoder.density_prior().expect("the model has the density prior").weight();
+    let weight = weight.into_data().try_to_vec::<f32>().unwrap();
     assert!((weight[0] - c2t::model::decoder::DENSITY_PRIOR_INITIAL).abs() < 1e-4, "{weight:?}");
     let kept = network.decoder.distance_prior().unwrap().weights().into_data().try_to_vec::<f32>().unwrap();
     assert_eq!(kept, weights, "the distance prior's weights are the model's");
