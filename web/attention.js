@@ -38,7 +38,7 @@ export function renderLayers(container, inspection) {
   const prior = inspection.distance_prior
     ? `<p class="note" id="distance-prior">Distance prior (beyond the paper): every (UAV, task) pair's logit gets −(${inspection.distance_prior[0].toFixed(2)} × the leg's length + ${inspection.distance_prior[1].toFixed(2)} × the share of the UAV's remaining range that the leg and the way home take), on top of what the attention computes.${
         inspection.density_prior
-          ? ` Density prior: each task's logit also gets ${inspection.density_prior[0].toFixed(2)} × ln(1 + the open tasks around it, each weighed exp(−distance / 0.1)), before the best task's bias is taken away.`
+          ? ` Density prior: each task's logit also gets ${inspection.density_prior[0].toFixed(2)} × ln(1 + the open tasks around it, each weighed exp(−distance / ${inspection.density_prior[1].toFixed(2)})), before the best task's bias is taken away.`
           : ''
       }</p>`
     : '';

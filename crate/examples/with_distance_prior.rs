@@ -36,14 +36,12 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let (mut header, mut network) = from_bytes(&std::fs::read(model)?, &device)?;
     network.decoder.set_distance_prior(Some([w_leg.parse()?, w_range.parse()?]), &device);
     header.config.distance_prior = Some(true);
-    if let Some(weight) = w_density {
-        network.decoder.set_density_prior(Some(weight), &device);
-        header.config.density_prior = Some(true);
-    }
     let mut metadata = BTreeMap::new();
     metadata.extend(header.metadata);
     metadata.insert("distance_prior".into(), format!("set by hand to {w_leg}, {w_range}"));
     if let Some(weight) = w_density {
+        network.decoder.set_density_prior(Some(weight), &device);
+        header.config.density_prior = Some(true);
         metadata.insert("density_prior".into(), format!("set by hand to {weight}"));
     }
     std::fs::write(out, to_bytes(&header.config, &network, metadata)?)?;

@@ -275,9 +275,9 @@ pub fn initial_state_from(
                 header.config.distance_prior = policy_config.distance_prior;
             }
             // So may a model without the density prior: it starts from its initial weight.
+            // The config was checked, so a run that wants it has the distance prior by now.
             let wants_density = policy_config.density_prior.unwrap_or(false);
-            if wants_density && network.decoder.density_prior().is_none() && network.decoder.distance_prior().is_some()
-            {
+            if wants_density && network.decoder.density_prior().is_none() {
                 network.decoder.set_density_prior(Some(crate::model::decoder::DENSITY_PRIOR_INITIAL), &training);
                 header.config.density_prior = policy_config.density_prior;
             }

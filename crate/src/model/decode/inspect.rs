@@ -24,7 +24,7 @@ pub struct Inspection {
     /// logit gets `-(w_leg · leg + w_range · share of the remaining range)`.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub distance_prior: Option<Vec<f32>>,
-    /// The decoder's density prior as `[w_density]`, if it has one: every task's logit
+    /// The decoder's density prior as `[w_density, σ]`, if it has one: every task's logit
     /// also gets `w_density · ln(1 + Σ exp(-d / σ))` over the other open tasks.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub density_prior: Option<Vec<f32>>,
@@ -129,7 +129,7 @@ pub(super) async fn inspection(
         layers: views,
         rounds,
         distance_prior: prior.map(|i| values[i].clone()),
-        density_prior: density.map(|i| values[i].clone()),
+        density_prior: density.map(|i| vec![values[i][0], crate::model::decoder::DENSITY_PRIOR_RADIUS]),
         return_when_stuck: config.returns_when_stuck(),
     })
 }
