@@ -81,6 +81,14 @@ pub struct TrainConfig {
     /// teacher improves whenever the t-test accepts the policy. The teacher's rounds are
     /// its own picks in its own order. Default: none, the search solver teaches.
     pub teacher_beam: Option<Beam>,
+    /// Beyond the paper: the imitation teacher is the best of the baseline network's greedy
+    /// plans on the 8 symmetries of each instance ([`crate::symmetry`]; a symmetry keeps
+    /// every distance and every node's number, so each view's plan is a plan for the
+    /// instance), scored on the instance as it is, as `teacher_beam`'s plans are: only where
+    /// it completes more than the greedy plan on the instance itself, from the first round
+    /// where the two part. The network learns to make on every view the choices it makes on
+    /// its best one. Not with `teacher_beam`, `teacher_start` or `labels`. Default: false.
+    pub teacher_views: bool,
     /// A labelled set ([`LabelSet`], made by `c2t label`) as the imitation teacher: the
     /// imitation epochs' batches are the set's instances with their stored plans, walked
     /// pass after pass in a shuffled order, instead of instances drawn from `data` and
@@ -228,6 +236,7 @@ impl Default for TrainConfig {
             teacher_start: TeacherStart::default(),
             imitation_weight: 0.0,
             teacher_beam: None,
+            teacher_views: false,
             labels: None,
             label_instances: None,
             label_symmetries: false,
@@ -315,7 +324,14 @@ impl TrainConfig {
                     .into(),
             ));
         }
-        let searching_teacher = config.teacher_beam.is_none() && config.labels.is_none();
+        if config.teacher_views && (config.teacher_beam.is_some() || config.teacher_start != TeacherStart::Greedy) {
+            return Err(TrainError::Config(
+                "teacher_views names the teacher (the baseline's best view); teacher_beam and teacher_start name \
+                 other teachers"
+                    .into(),
+            ));
+        }
+        let searching_teacher = config.teacher_beam.is_none() && !config.teacher_views && config.labels.is_none();
         if !(config.imitation_weight.is_finite() && config.imitation_weight >= 0.0) {
             return Err(TrainError::Config(format!(
                 "imitation_weight ({}) must be a number of at least 0",
@@ -335,8 +351,8 @@ impl TrainConfig {
         }
         if config.teacher_plans > 1 && !searching_teacher {
             return Err(TrainError::Config(format!(
-                "teacher_plans ({}) is for the search teacher; the labelled set and teacher_beam give one plan per \
-                 instance (set teacher_plans = 1 or remove labels and teacher_beam)",
+                "teacher_plans ({}) is for the search teacher; the labelled set, teacher_beam and teacher_views give \
+                 one plan per instance (set teacher_plans = 1 or remove labels, teacher_beam and teacher_views)",
                 config.teacher_plans
             )));
         }
@@ -355,9 +371,10 @@ impl TrainConfig {
                     "labels: the labelled set teaches the imitation epochs, and imitation_epochs is 0".into(),
                 ));
             }
-            if config.teacher_beam.is_some() || config.teacher_start != TeacherStart::Greedy {
+            if config.teacher_beam.is_some() || config.teacher_views || config.teacher_start != TeacherStart::Greedy {
                 return Err(TrainError::Config(
-                    "labels: the labelled set is the teacher; teacher_beam and teacher_start name other teachers"
+                    "labels: the labelled set is the teacher; teacher_beam, teacher_views and teacher_start name \
+                     other teachers"
                         .into(),
                 ));
             }

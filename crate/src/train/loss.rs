@@ -6,9 +6,10 @@ use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::decode::{beam_search, DecodeError, Decoding, Teaching};
 use crate::model::{PolicyConfig, PolicyNetwork};
-use crate::plan::{action_set, Plan};
+use crate::plan::{action_set, Plan, Trace};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
+use crate::symmetry::{transformed, SYMMETRIES};
 
 use super::{completion_rates, Label, TeacherStart, TrainConfig, TrainError};
 
@@ -63,6 +64,9 @@ pub(super) fn imitation_loss(
     let Networks { policy, config: policy_config, training, .. } = *networks;
     if let Some(beam) = config.teacher_beam {
         return beam_imitation_loss(config, networks, instances, beam);
+    }
+    if config.teacher_views {
+        return views_imitation_loss(config, networks, instances);
     }
     let options = EnvOptions::default();
     let Teachers { plans: teachers, kept_rounds, start_rates } = match labels {
@@ -181,26 +185,80 @@ fn search_teachers(
 }
 
 /// The imitation loss with the baseline's beam search as the teacher, on the instances
-/// where it beat the baseline's greedy plan: from the first round where the two plans part,
-/// the beam search's rounds, each in the order it picked its pairs, scored under the policy
-/// (the rounds before are replayed as the history). So the loss is about the choices the
-/// search improved on, not about sharpening the greedy ones; an instance the search did
-/// not improve adds nothing. The mean is over the whole batch.
+/// where it beat the baseline's greedy plan (see [`improved_rounds_loss`]).
 fn beam_imitation_loss(
     config: &TrainConfig,
     networks: &Networks<'_>,
     instances: &[Instance],
     beam: crate::beam::Beam,
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
-    let Networks { policy, baseline, config: policy_config, training, inference } = *networks;
+    let Networks { baseline, config: policy_config, inference, .. } = *networks;
     let options = EnvOptions::default();
     let refs: Vec<&Instance> = instances.iter().collect();
     let greedy = Decoding::new(baseline, policy_config, inference).env(options).scored(false).run(&refs)?.rollouts;
     let mut traces = Vec::with_capacity(instances.len());
+    for instance in instances {
+        traces.push(beam_search(baseline, policy_config, instance, options, beam, inference)?.trace);
+    }
+    improved_rounds_loss(config, networks, instances, &greedy, traces)
+}
+
+/// The imitation loss with the best of the baseline's greedy plans on the 8 symmetries of
+/// each instance as the teacher, replayed on the instance itself, on the instances where it
+/// beat the greedy plan of the instance as it is (see [`improved_rounds_loss`]). A view's
+/// plan that the instance's own arithmetic refuses (a range met to the last bit) is not a
+/// candidate.
+fn views_imitation_loss(
+    config: &TrainConfig,
+    networks: &Networks<'_>,
+    instances: &[Instance],
+) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let Networks { baseline, config: policy_config, inference, .. } = *networks;
+    let options = EnvOptions::default();
+    let views: Vec<Instance> = instances
+        .iter()
+        .flat_map(|instance| (0..SYMMETRIES).map(move |k| transformed(instance, k)))
+        .collect();
+    let refs: Vec<&Instance> = views.iter().collect();
+    let decoded = Decoding::new(baseline, policy_config, inference).env(options).scored(false).run(&refs)?.rollouts;
+    let mut greedy = Vec::with_capacity(instances.len());
+    let mut traces = Vec::with_capacity(instances.len());
+    for (instance, rollouts) in instances.iter().zip(decoded.chunks_exact(SYMMETRIES)) {
+        // The instance's own view is the symmetry 0, the identity.
+        let own = rollouts[0].clone();
+        let mut best = own.trace.clone();
+        for rollout in &rollouts[1..] {
+            if rollout.reward > best.reward {
+                if let Ok(env) = crate::mdp::replay(instance, &rollout.plan, options) {
+                    best = env.trace();
+                }
+            }
+        }
+        greedy.push(own);
+        traces.push(best);
+    }
+    improved_rounds_loss(config, networks, instances, &greedy, traces)
+}
+
+/// The imitation loss of teacher traces scored against the baseline's greedy plans: on the
+/// instances where the teacher completed more, from the first round where the two plans
+/// part, the teacher's rounds, each in the order it picked its pairs, scored under the
+/// policy (the rounds before are replayed as the history). So the loss is about the
+/// choices the teacher improved on, not about sharpening the greedy ones; an instance the
+/// teacher did not improve adds nothing. The mean is over the whole batch. Also returns
+/// the teacher's and the greedy plans' completion rates.
+fn improved_rounds_loss(
+    config: &TrainConfig,
+    networks: &Networks<'_>,
+    instances: &[Instance],
+    greedy: &[crate::policy::Rollout],
+    traces: Vec<Trace>,
+) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
+    let Networks { policy, config: policy_config, training, .. } = *networks;
+    let refs: Vec<&Instance> = instances.iter().collect();
     let mut unscored = Vec::with_capacity(instances.len());
     let mut weights = Vec::with_capacity(instances.len());
-    for (instance, greedy) in instances.iter().zip(&greedy) {
-        let trace = beam_search(baseline, policy_config, instance, options, beam, inference)?.trace;
+    for (trace, greedy) in traces.iter().zip(greedy) {
         let shared = trace
             .rounds
             .iter()
@@ -209,7 +267,6 @@ fn beam_imitation_loss(
             .count();
         weights.push(if trace.reward > greedy.reward { 1.0f32 } else { 0.0 });
         unscored.push(shared);
-        traces.push(trace);
     }
     let teacher_rewards: Vec<f64> = traces.iter().map(|t| t.reward).collect();
     let teaching = Teaching { unscored: &unscored, order: config.teacher_order, scoring: config.teacher_scoring };

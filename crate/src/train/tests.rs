@@ -695,6 +695,62 @@ fn a_beam_teacher_is_the_baselines_beam_search() {
     assert!(err.contains("write WIDTHxEXPANSION"), "{err}");
 }
 
+/// With `teacher_views` the teacher is the best of the baseline's greedy plans on the 8
+/// symmetries: its completion is that best, never below the greedy plan of the instance as
+/// it is, and the loss is positive when a view improved on that plan and zero otherwise; the
+/// views do not go with another teacher.
+#[test]
+fn a_views_teacher_is_the_baselines_best_view() {
+    // Twice the tasks, a short range, and no UAV home while a task is open to it (the
+    // untrained network would send every UAV home at once), so that the views' plans differ.
+    let text = CONFIG.replace("workers = 2", "teacher_views = true").replace("tasks = 10", "tasks = 20");
+    let text = text.replace("n_layers = 1", "n_layers = 1\nreturn_when_stuck = true");
+    let config = TrainConfig::from_toml(&text.replace("range = 1.8", "range = 1.0")).unwrap();
+    assert!(config.teacher_views);
+    let device = Device::flex();
+    let state = initial(&config, &device);
+    let policy_config = config.policy_config().unwrap();
+    let mut improved_somewhere = false;
+    for batch in 0..3 {
+        let instances = training_batch(&config, 1, batch).unwrap();
+        let (loss, teacher, greedy) =
+            imitation(&config, &state.policy, &state.baseline, &policy_config, &instances, &device).unwrap();
+        let best: Vec<f64> = instances
+            .iter()
+            .map(|instance| {
+                (0..crate::symmetry::SYMMETRIES)
+                    .map(|k| {
+                        let view = crate::symmetry::transformed(instance, k);
+                        let plan = crate::model::decode::plan(
+                            &state.baseline,
+                            &policy_config,
+                            &view,
+                            EnvOptions::default(),
+                            Default::default(),
+                            &device,
+                        )
+                        .unwrap()
+                        .plan;
+                        crate::mdp::replay(instance, &plan, EnvOptions::default()).map_or(0.0, |env| env.reward())
+                    })
+                    .fold(f64::NEG_INFINITY, f64::max)
+            })
+            .collect();
+        assert_eq!(teacher, completion_rates(&instances, best.into_iter()));
+        assert!(teacher.iter().zip(&greedy).all(|(t, g)| t >= g), "{teacher:?} against {greedy:?}");
+        let loss: f32 = loss.into_scalar();
+        let improved = teacher.iter().zip(&greedy).any(|(t, g)| t > g);
+        improved_somewhere |= improved;
+        assert!(loss.is_finite() && (loss > 0.0) == improved, "loss {loss}, improved {improved}");
+    }
+    assert!(improved_somewhere, "no view improved on a greedy plan in three batches: the test checks nothing");
+    for other in ["teacher_beam = \"2x2\"", "teacher_start = \"policy\""] {
+        let both = CONFIG.replace("workers = 2", &format!("teacher_views = true\n{other}"));
+        let err = TrainConfig::from_toml(&both).unwrap_err().to_string();
+        assert!(err.contains("teacher_views names the teacher"), "{other}: {err}");
+    }
+}
+
 /// The two teacher orders score the same teacher plans (the same search, seeded the
 /// same way) and differ only in the loss: the set's probability is above one order's.
 #[test]
@@ -872,7 +928,7 @@ fn imitation_from_a_labelled_set_learns_its_plans() {
     assert!(err.to_string().contains("was labelled in batches of 6, and batch_size is 3"), "{err}");
     for (change, says) in [
         ("imitation_epochs = 2", "imitation_epochs is 0"),
-        ("imitation_epochs = 2\nteacher_beam = \"2x2\"", "teacher_beam and teacher_start name other teachers"),
+        ("imitation_epochs = 2\nteacher_beam = \"2x2\"", "teacher_beam, teacher_views and teacher_start name other teachers"),
     ] {
         let replaced = if change.contains("beam") {
             text.replace("imitation_epochs = 2", change)
