@@ -215,10 +215,8 @@ fn views_imitation_loss(
 ) -> Result<(Tensor<1>, Vec<f64>, Vec<f64>), TrainError> {
     let Networks { baseline, config: policy_config, inference, .. } = *networks;
     let options = EnvOptions::default();
-    let views: Vec<Instance> = instances
-        .iter()
-        .flat_map(|instance| (0..SYMMETRIES).map(move |k| transformed(instance, k)))
-        .collect();
+    let views: Vec<Instance> =
+        instances.iter().flat_map(|instance| (0..SYMMETRIES).map(move |k| transformed(instance, k))).collect();
     let refs: Vec<&Instance> = views.iter().collect();
     let decoded = Decoding::new(baseline, policy_config, inference).env(options).scored(false).run(&refs)?.rollouts;
     let mut greedy = Vec::with_capacity(instances.len());

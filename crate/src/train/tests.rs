@@ -928,7 +928,10 @@ fn imitation_from_a_labelled_set_learns_its_plans() {
     assert!(err.to_string().contains("was labelled in batches of 6, and batch_size is 3"), "{err}");
     for (change, says) in [
         ("imitation_epochs = 2", "imitation_epochs is 0"),
-        ("imitation_epochs = 2\nteacher_beam = \"2x2\"", "teacher_beam, teacher_views and teacher_start name other teachers"),
+        (
+            "imitation_epochs = 2\nteacher_beam = \"2x2\"",
+            "teacher_beam, teacher_views and teacher_start name other teachers",
+        ),
     ] {
         let replaced = if change.contains("beam") {
             text.replace("imitation_epochs = 2", change)
