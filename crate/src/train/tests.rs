@@ -942,3 +942,22 @@ fn imitation_from_a_labelled_set_learns_its_plans() {
         assert!(err.contains(says), "{change}: {err}");
     }
 }
+
+/// Every config the project ships (`configs/`, the stages of docs/TRAINING.md) parses and
+/// passes the checks a run makes before it starts, so that a config's command line works
+/// as written.
+#[test]
+fn every_shipped_config_is_accepted() {
+    let folder = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../configs");
+    let mut checked = 0;
+    for entry in std::fs::read_dir(&folder).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "toml") {
+            let text = std::fs::read_to_string(&path).unwrap();
+            let config = TrainConfig::from_toml(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            config.policy_config().unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+            checked += 1;
+        }
+    }
+    assert!(checked > 50, "only {checked} configs in {}", folder.display());
+}
