@@ -173,6 +173,16 @@ impl<'a> Decoding<'a> {
         let picker = Picker::Policy(self.selection, self.scored, self.host_rounds);
         decode_with(self.network, self.config, instances, self.env, picker, self.inspect, self.device, None).await
     }
+
+    /// Finishes episodes that are part-way through, blocking until done: each of `envs`
+    /// goes on from where it stands (under its own options, not [`Decoding::env`]'s), and
+    /// the rollouts are the whole episodes, the rounds already played included. All must be
+    /// after the same number of rounds ([`DecodeError::MixedRounds`] otherwise), as the
+    /// round is one input of the batch.
+    pub fn run_from<'e>(&self, envs: Vec<Env<'e>>) -> Result<Decoded, DecodeError> {
+        let picker = Picker::Policy(self.selection, self.scored, self.host_rounds);
+        block_on(decode_from(self.network, self.config, envs, None, picker, self.inspect, self.device, None))
+    }
 }
 
 /// Decodes a batch like [`Decoding::run`] without inspection, calling `after_round` once after
@@ -765,6 +775,53 @@ mod tests {
                 assert!(!stuck || tasks > 0, "{selection:?}: under return_when_stuck the plans do some tasks");
             }
         }
+    }
+
+    /// Greedy decoding is a function of the state: finishing episodes that have played the
+    /// first rounds of their greedy plans gives those plans again, whole, after any number
+    /// of rounds (all the batch's episodes after the same number, as `run_from` asks);
+    /// episodes after different numbers of rounds are refused, and so is an empty batch.
+    #[test]
+    fn greedy_episodes_finished_from_part_way_are_the_greedy_plans() {
+        let device = Device::flex();
+        let instances: Vec<Instance> = (0..3)
+            .map(|i| generate(&GeneratorConfig::new(Structure::ALL[i], 12, 2 + i % 2, 1.5), 13, i as u64).unwrap())
+            .collect();
+        let refs: Vec<&Instance> = instances.iter().collect();
+        let config = PolicyConfig::variant(Variant::C2tJa)
+            .with_d_model(16)
+            .with_n_heads(2)
+            .with_d_ff(32)
+            .with_n_layers(1)
+            .with_return_when_stuck(Some(true));
+        let network = config.init(&device).unwrap();
+        let decoding = Decoding::new(&network, &config, &device).scored(false);
+        let greedy = decoding.run(&refs).unwrap().rollouts;
+        let shortest = greedy.iter().map(|r| r.trace.rounds.len()).min().unwrap();
+        assert!(shortest >= 2, "the plans are too short to be cut part-way");
+        for played in 0..shortest {
+            let envs: Vec<Env<'_>> = instances
+                .iter()
+                .zip(&greedy)
+                .map(|(instance, rollout)| {
+                    let mut env = Env::new(instance, EnvOptions::default());
+                    for round in &rollout.trace.rounds[..played] {
+                        env.step_pairs(&round.assignments).unwrap();
+                    }
+                    env
+                })
+                .collect();
+            let finished = decoding.run_from(envs).unwrap().rollouts;
+            for (a, b) in finished.iter().zip(&greedy) {
+                assert_eq!(a.plan, b.plan, "after {played} rounds");
+                assert_eq!(a.reward, b.reward);
+            }
+        }
+        let mut ahead = Env::new(&instances[0], EnvOptions::default());
+        ahead.step_pairs(&greedy[0].trace.rounds[0].assignments).unwrap();
+        let mixed = vec![ahead, Env::new(&instances[1], EnvOptions::default())];
+        assert!(matches!(decoding.run_from(mixed), Err(DecodeError::MixedRounds)));
+        assert!(matches!(decoding.run_from(Vec::new()), Err(DecodeError::EmptyBatch)));
     }
 
     /// A scored pick sampled at temperature `t` reports the log-probability the softmax of
