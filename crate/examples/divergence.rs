@@ -21,7 +21,7 @@
 use burn::prelude::*;
 use c2t::model::decode::Decoding;
 use c2t::model::store::from_bytes;
-use c2t::plan::action_set;
+use c2t::plan::shared_rounds;
 use c2t::symmetry::{transformed, SYMMETRIES};
 use c2t::{generate, replay, Env, EnvOptions, GeneratorConfig, Instance, Structure};
 
@@ -71,12 +71,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|env| env.trace());
         for (teacher, sums) in [(Some(&best), &mut sums), (other.as_ref(), &mut control)] {
             let Some(teacher) = teacher else { continue };
-            let shared = teacher
-                .rounds
-                .iter()
-                .zip(&plain.trace.rounds)
-                .take_while(|(a, b)| action_set(&a.assignments) == action_set(&b.assignments))
-                .count();
+            let shared = shared_rounds(teacher, &plain.trace);
             for (k, sum) in ks.iter().zip(sums.iter_mut()) {
                 let upto = k.map_or(teacher.rounds.len(), |k| (shared + k).min(teacher.rounds.len()));
                 let mut env = Env::new(&instance, options);

@@ -46,6 +46,12 @@ pub fn action_set(pairs: &[(usize, usize)]) -> Vec<(usize, usize)> {
     set
 }
 
+/// How many rounds two traces of one instance share at their start: the rounds whose joint
+/// actions are the same sets, before the first where they part.
+pub fn shared_rounds(a: &Trace, b: &Trace) -> usize {
+    a.rounds.iter().zip(&b.rounds).take_while(|(x, y)| action_set(&x.assignments) == action_set(&y.assignments)).count()
+}
+
 /// A UAV as it stands after a round.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct UavSnapshot {

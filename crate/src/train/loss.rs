@@ -6,7 +6,7 @@ use crate::instance::Instance;
 use crate::mdp::EnvOptions;
 use crate::model::decode::{beam_search, DecodeError, Decoding, Teaching};
 use crate::model::{PolicyConfig, PolicyNetwork};
-use crate::plan::{action_set, Plan, Trace};
+use crate::plan::{shared_rounds, Plan, Trace};
 use crate::rng::{derive_seed, Rng};
 use crate::search::{improve_after, SearchOptions};
 use crate::symmetry::{transformed, SYMMETRIES};
@@ -257,12 +257,7 @@ fn improved_rounds_loss(
     let mut unscored = Vec::with_capacity(instances.len());
     let mut weights = Vec::with_capacity(instances.len());
     for (trace, greedy) in traces.iter().zip(greedy) {
-        let shared = trace
-            .rounds
-            .iter()
-            .zip(&greedy.trace.rounds)
-            .take_while(|(a, b)| action_set(&a.assignments) == action_set(&b.assignments))
-            .count();
+        let shared = shared_rounds(trace, &greedy.trace);
         weights.push(if trace.reward > greedy.reward { 1.0f32 } else { 0.0 });
         unscored.push(shared);
     }
