@@ -222,18 +222,16 @@ fn views_imitation_loss(
     let mut greedy = Vec::with_capacity(instances.len());
     let mut traces = Vec::with_capacity(instances.len());
     for (instance, rollouts) in instances.iter().zip(decoded.chunks_exact(SYMMETRIES)) {
-        // The instance's own view is the symmetry 0, the identity.
-        let own = rollouts[0].clone();
-        let mut best = own.trace.clone();
-        for rollout in &rollouts[1..] {
-            if rollout.reward > best.reward {
-                if let Ok(env) = crate::mdp::replay(instance, &rollout.plan, options) {
-                    best = env.trace();
-                }
-            }
-        }
-        greedy.push(own);
-        traces.push(best);
+        // The instance's own view is the symmetry 0, the identity. The teacher is the view
+        // that completes most among those above it whose plan the instance accepts, the
+        // first of equals, so the views are tried best first and replayed until one is.
+        let own = &rollouts[0];
+        let mut better: Vec<&crate::policy::Rollout> = rollouts[1..].iter().filter(|r| r.reward > own.reward).collect();
+        better.sort_by(|a, b| b.reward.total_cmp(&a.reward));
+        let best =
+            better.iter().find_map(|r| crate::mdp::replay(instance, &r.plan, options).ok()).map(|env| env.trace());
+        traces.push(best.unwrap_or_else(|| own.trace.clone()));
+        greedy.push(own.clone());
     }
     improved_rounds_loss(config, networks, instances, &greedy, traces)
 }

@@ -179,7 +179,7 @@ impl<'a> Decoding<'a> {
     /// the rollouts are the whole episodes, the rounds already played included. All must be
     /// after the same number of rounds ([`DecodeError::MixedRounds`] otherwise), as the
     /// round is one input of the batch.
-    pub fn run_from<'e>(&self, envs: Vec<Env<'e>>) -> Result<Decoded, DecodeError> {
+    pub fn run_from(&self, envs: Vec<Env<'_>>) -> Result<Decoded, DecodeError> {
         let picker = Picker::Policy(self.selection, self.scored, self.host_rounds);
         block_on(decode_from(self.network, self.config, envs, None, picker, self.inspect, self.device, None))
     }
